@@ -1,0 +1,282 @@
+"""The exact segment simulator: a force per control interval in, the true trajectory out.
+
+:func:`simulate` replays a force profile through the exact nonlinear dynamics (SPEC §3) and
+counts battery energy with the efficiency map along the true speed (SPEC §4). It is the referee
+for the environment, the MILP plans and the agents alike. Pure functions, no Gym.
+
+* Thesis-type vehicles (no linear resistance ``r1``, no power envelope): closed form,
+  :mod:`limetime_env.dynamics`.
+* Otherwise (Davis ``r1 ≠ 0``, power limits ``u ≤ P/v``): accurate one-dimensional quadrature,
+  :mod:`limetime_env.numerical`.
+
+Curve and tunnel resistance only change the interval coefficients ``c0_i`` and ``c2_i``
+(:mod:`limetime_env.physics`), so they keep the closed form where it applies.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from limetime_env import _validate as check
+from limetime_env.dynamics import IntervalResult, linear_motion
+from limetime_env.efficiency_map import EfficiencyMap
+from limetime_env.energy import EnergyModel
+from limetime_env.physics import interval_coefficients
+from limetime_env.route import Route
+from limetime_env.vehicle import Vehicle
+
+OVERSPEED_TOL = 1e-6
+"""Speeds up to this much [m/s] above a limit are rounding, not overspeed."""
+
+
+class IntervalStepper:
+    """Steps one control interval at a time for a fixed route, vehicle and map.
+
+    Precomputes the interval coefficients and map constants once; :meth:`step` is the hot path
+    of :func:`simulate` and of the environment.
+    """
+
+    def __init__(
+        self, route: Route, vehicle: Vehicle, efficiency_map: EfficiencyMap | None = None
+    ) -> None:
+        self.route = route
+        self.vehicle = vehicle
+        self.efficiency_map = efficiency_map
+        coeffs = interval_coefficients(route, vehicle)
+        self.coefficients = coeffs
+        self.c0 = tuple(float(x) for x in coeffs.c0)
+        self.c2 = tuple(float(x) for x in coeffs.c2)
+        self.c1 = float(coeffs.c1)
+        self.lengths = tuple(float(x) for x in route.lengths)
+        self.m_rho = coeffs.m_rho
+        self.energy = EnergyModel(vehicle, efficiency_map)
+        self.closed_form = vehicle.r1 == 0.0 and not vehicle.has_power_limit
+        self.limits = tuple(min(float(x), vehicle.max_speed) for x in route.speed_limits)
+
+    @property
+    def n(self) -> int:
+        """Number of control intervals."""
+        return len(self.lengths)
+
+    def step(self, i: int, E0: float, u: float) -> IntervalResult:
+        """Exact outcome of interval ``i`` entered with energy ``E0`` [J/kg] under force ``u``."""
+        if self.closed_form:
+            m_rho, c0, c2, ds = self.m_rho, self.c0[i], self.c2[i], self.lengths[i]
+            E1, dt, dist, stalled = linear_motion(E0, u, c0, c2, m_rho, ds)
+            b = (u - c0) / m_rho
+            eta = -2.0 * c2 / m_rho
+            wheel, battery, cells = self.energy.constant_force(u, E0, E1, b, eta, dist)
+            trq = u * self.energy.torque_per_force
+            return IntervalResult(E1, dt, dist, stalled, wheel, battery, cells, (trq, trq))
+        from limetime_env.numerical import numerical_interval
+
+        return numerical_interval(self, i, E0, u)
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """The exact trajectory of a force profile.
+
+    Node arrays have N+1 entries (NaN after a stall), interval arrays N.
+
+    Attributes:
+        positions: Node positions [m].
+        E: Kinetic energy per unit mass at the nodes [J/kg].
+        v: Speed at the nodes [m/s].
+        t: Time at the nodes [s].
+        forces: Commanded force per interval [N].
+        wheel_energy: Work of the applied force per interval [J].
+        battery_energy: Battery energy per interval [J] (returned energy negative).
+        torque_range: Motor torque (min, max) per interval [N·m].
+        rpm_range: Motor speed (min, max) per interval [rpm].
+        efficiency: Effective efficiency per interval: wheel/battery in traction,
+            battery/wheel when braking, NaN when coasting.
+        cells: Per interval ``((row, col, metres), ...)``, the map cells passed.
+        stalled: Whether the train came to a standstill before the end of an interval.
+        stall_interval: Index of that interval, else ``None``.
+        stall_position: Where it stopped [m], else ``None``.
+        overspeed: Whether the speed exceeded a limit (route or vehicle) anywhere.
+        overspeed_intervals: Intervals where it did.
+        overspeed_by: Largest excess over the limit per interval [m/s] (0 where none).
+    """
+
+    positions: np.ndarray
+    E: np.ndarray
+    v: np.ndarray
+    t: np.ndarray
+    forces: np.ndarray
+    wheel_energy: np.ndarray
+    battery_energy: np.ndarray
+    torque_range: np.ndarray
+    rpm_range: np.ndarray
+    efficiency: np.ndarray
+    cells: tuple[tuple[tuple[int, int, float], ...], ...]
+    stalled: bool
+    stall_interval: int | None
+    stall_position: float | None
+    overspeed: bool
+    overspeed_intervals: tuple[int, ...]
+    overspeed_by: np.ndarray
+
+    @property
+    def arrival_time(self) -> float:
+        """Time at the last node [s] (NaN after a stall)."""
+        return float(self.t[-1])
+
+    @property
+    def total_battery_energy(self) -> float:
+        """Battery energy over the whole trajectory [J]."""
+        return float(self.battery_energy.sum())
+
+    @property
+    def total_wheel_energy(self) -> float:
+        """Wheel work over the whole trajectory [J]."""
+        return float(self.wheel_energy.sum())
+
+    def table(self) -> str:
+        """A per-interval text table (what ``limetime simulate`` prints)."""
+        head = (
+            f"{'i':>3} {'s0 [m]':>9} {'s1 [m]':>9} {'u [kN]':>8} {'v0 [m/s]':>9} "
+            f"{'v1 [m/s]':>9} {'t1 [s]':>9} {'wheel [MJ]':>10} {'batt [MJ]':>10} {'eff':>6}"
+        )
+        lines = [head, "-" * len(head)]
+        for i in range(len(self.forces)):
+            eff = self.efficiency[i]
+            lines.append(
+                f"{i:>3} {self.positions[i]:>9.1f} {self.positions[i + 1]:>9.1f} "
+                f"{self.forces[i] / 1e3:>8.1f} {self.v[i]:>9.3f} {self.v[i + 1]:>9.3f} "
+                f"{self.t[i + 1]:>9.2f} {self.wheel_energy[i] / 1e6:>10.3f} "
+                f"{self.battery_energy[i] / 1e6:>10.3f} "
+                f"{'' if math.isnan(eff) else f'{eff:.3f}':>6}"
+            )
+        lines.append("-" * len(head))
+        lines.append(
+            f"arrival {self.arrival_time:.2f} s, wheel {self.total_wheel_energy / 1e6:.3f} MJ, "
+            f"battery {self.total_battery_energy / 1e6:.3f} MJ"
+        )
+        if self.stalled:
+            lines.append(
+                f"STALLED in interval {self.stall_interval} at {self.stall_position:.1f} m"
+            )
+        if self.overspeed:
+            lines.append(
+                f"OVERSPEED in intervals {list(self.overspeed_intervals)} "
+                f"(by up to {self.overspeed_by.max():.3f} m/s)"
+            )
+        return "\n".join(lines)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready summary and arrays."""
+        return {
+            "arrival_s": self.arrival_time,
+            "battery_energy_MJ": self.total_battery_energy / 1e6,
+            "wheel_energy_MJ": self.total_wheel_energy / 1e6,
+            "stalled": self.stalled,
+            "stall_interval": self.stall_interval,
+            "overspeed": self.overspeed,
+            "overspeed_intervals": list(self.overspeed_intervals),
+            "positions_m": self.positions.tolist(),
+            "speeds_mps": self.v.tolist(),
+            "times_s": self.t.tolist(),
+            "forces_N": self.forces.tolist(),
+            "battery_energy_J": self.battery_energy.tolist(),
+            "wheel_energy_J": self.wheel_energy.tolist(),
+        }
+
+
+def simulate(
+    forces: Any,
+    route: Route,
+    vehicle: Vehicle,
+    efficiency_map: EfficiencyMap | None = None,
+    e0: float | None = None,
+) -> Trajectory:
+    """Replay a force profile exactly.
+
+    Args:
+        forces: One commanded force per control interval [N], length ``route.n``. With a power
+            envelope the applied force is ``min(u, P/v)`` in traction (and the electric braking
+            force ``≤ P_regen/v``) along the interval.
+        route: The route; each segment is one control interval.
+        vehicle: The vehicle.
+        efficiency_map: Motor/inverter map for battery energy; ``None`` uses the vehicle's
+            constant efficiencies (the literature energy for the thesis vehicle).
+        e0: Initial kinetic energy per unit mass [J/kg]; default ``route.v_start²/2``.
+
+    Returns:
+        The :class:`Trajectory`. A stall ends the simulation (later nodes NaN); overspeed is
+        flagged, not corrected.
+
+    Raises:
+        ValueError: Forces of the wrong length or non-finite, a negative ``e0``.
+    """
+    u = check.finite_array("forces", forces)
+    if u.ndim != 1 or u.size != route.n:
+        raise ValueError(
+            f"forces must hold one value per control interval ({route.n} for route "
+            f"{route.name!r}), got shape {u.shape}"
+        )
+    e0 = 0.5 * route.v_start**2 if e0 is None else check.nonnegative("e0", e0)
+    stepper = IntervalStepper(route, vehicle, efficiency_map)
+    return run_stepper(stepper, u, e0)
+
+
+def run_stepper(stepper: IntervalStepper, u: np.ndarray, e0: float) -> Trajectory:
+    """Run a prepared :class:`IntervalStepper` over the force profile ``u`` from ``e0``."""
+    n = stepper.n
+    E = np.full(n + 1, np.nan)
+    t = np.full(n + 1, np.nan)
+    wheel = np.zeros(n)
+    battery = np.zeros(n)
+    trq = np.full((n, 2), np.nan)
+    cells: list[tuple[tuple[int, int, float], ...]] = [()] * n
+    E[0], t[0] = e0, 0.0
+    stall_interval = None
+    stall_position = None
+    positions = stepper.route.positions
+    for i in range(n):
+        res = stepper.step(i, float(E[i]), float(u[i]))
+        wheel[i], battery[i], trq[i] = res.wheel, res.battery, res.torque
+        cells[i] = res.cells
+        if res.stalled:
+            stall_interval = i
+            stall_position = float(positions[i] + res.distance)
+            break
+        E[i + 1] = res.E1
+        t[i + 1] = t[i] + res.dt
+    v = np.sqrt(2.0 * E)
+    v_lo = np.fmin(v[:-1], v[1:])
+    v_hi = np.fmax(v[:-1], v[1:])
+    if stall_interval is not None:
+        v_lo[stall_interval] = 0.0
+        v_hi[stall_interval] = v[stall_interval]
+    rpm = np.stack([v_lo, v_hi], axis=1) * stepper.energy.rpm_per_speed
+    with np.errstate(invalid="ignore", divide="ignore"):
+        eff = np.where(
+            wheel > 0, wheel / battery, np.where(wheel < 0, battery / wheel, np.nan)
+        )
+    excess = np.nan_to_num(v_hi - np.asarray(stepper.limits), nan=0.0)
+    over = excess > OVERSPEED_TOL
+    return Trajectory(
+        positions=positions,
+        E=E,
+        v=v,
+        t=t,
+        forces=u.copy(),
+        wheel_energy=wheel,
+        battery_energy=battery,
+        torque_range=trq,
+        rpm_range=rpm,
+        efficiency=eff,
+        cells=tuple(cells),
+        stalled=stall_interval is not None,
+        stall_interval=stall_interval,
+        stall_position=stall_position,
+        overspeed=bool(over.any()),
+        overspeed_intervals=tuple(int(i) for i in np.flatnonzero(over)),
+        overspeed_by=np.clip(excess, 0.0, None),
+    )
