@@ -152,7 +152,9 @@ class EfficiencyMap:
             for line in self.description.splitlines():
                 buf.write(f"# description: {line}\n")
         writer = csv.writer(buf, lineterminator="\n")
-        cols = [f"{lo:g}-{hi:g}" for lo, hi in zip(self.rpm_edges[:-1], self.rpm_edges[1:])]
+        cols = [
+            f"{lo:g}-{hi:g}" for lo, hi in zip(self.rpm_edges[:-1], self.rpm_edges[1:], strict=True)
+        ]
         writer.writerow(["torque_lo_Nm", "torque_hi_Nm", *cols])
         for a, row in enumerate(self.efficiency):
             lo, hi = self.torque_edges[a], self.torque_edges[a + 1]
@@ -215,8 +217,7 @@ class EfficiencyMap:
         for r, row in enumerate(data):
             if len(row) != len(header):
                 raise ValueError(
-                    f"{source}: torque row {r} has {len(row)} cells, the header has "
-                    f"{len(header)}"
+                    f"{source}: torque row {r} has {len(row)} cells, the header has {len(header)}"
                 )
             lo = check.finite(f"{source}: torque row {r} lower edge", row[0])
             hi = check.finite(f"{source}: torque row {r} upper edge", row[1])

@@ -256,7 +256,9 @@ class Route:
         segs_raw = data["segments"]
         if not isinstance(segs_raw, list) or not segs_raw:
             raise ValueError(f"{source}: 'segments' must be a non-empty list, got {segs_raw!r}")
-        segments = [_segment_from_dict(s, f"{source}: segments[{k}]") for k, s in enumerate(segs_raw)]
+        segments = [
+            _segment_from_dict(s, f"{source}: segments[{k}]") for k, s in enumerate(segs_raw)
+        ]
         points = []
         for k, p in enumerate(data.get("timing_points") or []):
             if not isinstance(p, list | tuple) or len(p) != 5:
@@ -264,7 +266,9 @@ class Route:
                     f"{source}: timing_points[{k}] must be [position, earliest, latest, v_min, "
                     f"v_max], got {p!r}"
                 )
-            vals = [None if x is None else check.finite(f"{source}: timing_points[{k}]", x) for x in p]
+            vals = [
+                None if x is None else check.finite(f"{source}: timing_points[{k}]", x) for x in p
+            ]
             points.append(TimingPoint(*vals))  # type: ignore[arg-type]
         return cls(
             name=str(data.get("name", source)),
@@ -334,7 +338,9 @@ def _segment_from_dict(raw: Any, where: str) -> Segment:
             gradient=check.finite(f"{where}.gradient_permil", raw.get("gradient_permil", 0.0))
             / 1000.0,
             speed_limit=limit,
-            curve_radius=math.inf if radius is None else check.finite(f"{where}.curve_radius_m", radius),
+            curve_radius=math.inf
+            if radius is None
+            else check.finite(f"{where}.curve_radius_m", radius),
             tunnel_cross_section=raw.get("tunnel_cross_section_m2"),
         )
     except ValueError as err:

@@ -256,9 +256,7 @@ def run_stepper(stepper: IntervalStepper, u: np.ndarray, e0: float) -> Trajector
         v_hi[stall_interval] = v[stall_interval]
     rpm = np.stack([v_lo, v_hi], axis=1) * stepper.energy.rpm_per_speed
     with np.errstate(invalid="ignore", divide="ignore"):
-        eff = np.where(
-            wheel > 0, wheel / battery, np.where(wheel < 0, battery / wheel, np.nan)
-        )
+        eff = np.where(wheel > 0, wheel / battery, np.where(wheel < 0, battery / wheel, np.nan))
     excess = np.nan_to_num(v_hi - np.asarray(stepper.limits), nan=0.0)
     over = excess > OVERSPEED_TOL
     return Trajectory(

@@ -79,12 +79,17 @@ def thesis_route(index: int, amplitude_permil: float, *, calibrated: bool) -> Ro
     shape = row["shape"]
     assert len(shape) == n
     segments = tuple(
-        Segment(length=row["segment"], gradient=amplitude_permil * g / 1000.0,
-                speed_limit=THESIS_SPEED_LIMIT)
+        Segment(
+            length=row["segment"],
+            gradient=amplitude_permil * g / 1000.0,
+            speed_limit=THESIS_SPEED_LIMIT,
+        )
         for g in shape
     )
     reconstructed = index != 1
-    desc = f"Thesis route {index} (Table 10): {row['length']:g} m in {n} segments, {row['time']:g} s."
+    desc = (
+        f"Thesis route {index} (Table 10): {row['length']:g} m in {n} segments, {row['time']:g} s."
+    )
     if reconstructed:
         desc += (
             " Grade profile RECONSTRUCTED (SPEC §6): amplitude × shape per mille, amplitude "
@@ -108,8 +113,9 @@ def thesis_route(index: int, amplitude_permil: float, *, calibrated: bool) -> Ro
     )
 
 
-def write_thesis_route(index: int, amplitude_permil: float, *, calibrated: bool,
-                       folder: Path | None = None) -> Path:
+def write_thesis_route(
+    index: int, amplitude_permil: float, *, calibrated: bool, folder: Path | None = None
+) -> Path:
     """Regenerate the shipped JSON file of a thesis route."""
     folder = folder or Path(str(resources.files("limetime_env").joinpath("data/routes")))
     path = folder / f"thesis-{index}.json"
