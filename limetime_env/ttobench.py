@@ -76,6 +76,7 @@ from __future__ import annotations
 import bisect
 import json
 import math
+import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from importlib import resources
@@ -94,6 +95,9 @@ EPS_POSITION = 1e-9
 
 _STOP_TOLERANCE = 1e-6
 """A journey timing point this close [m] to a stop is at that stop."""
+
+_STOP_SELECTION = re.compile(r"(.+)\[(\d+)-(\d+)\]")
+"""``<track>[i-j]``: a track with a stop selection, as in the route names."""
 
 DEFAULT_TRIP_TIME_FACTOR = 0.75
 """Placeholder trip time = length / (this × length-weighted mean speed limit)."""
@@ -152,7 +156,7 @@ def _radius(value: object, where: str) -> float:
 class _Source:
     data: dict[str, Any]
     name: str  # for messages: the file path, "shipped <kind> <id>" or "<dict>"
-    file: str  # for metadata: the path, the package-relative path or "<dict>"
+    file: str  # for metadata: the path, the package-relative path or "<track dict>" etc.
     path: Path | None = None
 
 
@@ -173,7 +177,7 @@ def list_shipped() -> dict[str, list[str]]:
 def _load(obj: object, kind: str) -> _Source:
     """Read a TTOBench file given as a dict, a path or a shipped id (``ttobench:`` optional)."""
     if isinstance(obj, Mapping):
-        return _Source(dict(obj), name=f"<{kind[:-1]} dict>", file="<dict>")
+        return _Source(dict(obj), name=f"<{kind[:-1]} dict>", file=f"<{kind[:-1]} dict>")
     if not isinstance(obj, str | Path):
         raise ValueError(
             f"a TTOBench {kind[:-1]} must be a path, a shipped id or a dict, got {obj!r}"
@@ -280,8 +284,13 @@ def vehicle_from_ttobench(train: str | Path | Mapping[str, Any]) -> Vehicle:
     meta = _metadata(src)
     notes: list[str] = []
 
-    def value(field: str, units: Mapping[str, float | None], **kw: Any) -> float | None:
-        got = _scalar(src, field, units, **kw)
+    def req(field: str, units: Mapping[str, float | None], minimum: str = "nonnegative") -> float:
+        got = _scalar(src, field, units, minimum=minimum)
+        assert got is not None  # _scalar raises for a missing required field
+        return got[0]
+
+    def opt(field: str, units: Mapping[str, float | None], minimum: str) -> float | None:
+        got = _scalar(src, field, units, required=False, minimum=minimum)
         return None if got is None else got[0]
 
     rho_entry = _scalar(src, "rho", _FACTOR, required=False)
@@ -299,8 +308,8 @@ def vehicle_from_ttobench(train: str | Path | Mapping[str, Any]) -> Vehicle:
             notes.append(f"{field!r} {entry[0]!r} '%' read as the fraction {entry[0]!r}")
         else:
             efficiencies[field] = entry[0] / 100.0 if entry[1] == "%" else entry[0]
-    regen_force = value("max reg braking force", _FORCE)
-    regen_power = value("max reg braking power", _POWER)
+    regen_force = req("max reg braking force", _FORCE)
+    regen_power: float | None = req("max reg braking power", _POWER)
     if regen_power == 0.0:  # no regenerative braking at all
         regen_force, regen_power = 0.0, None
         notes.append("'max reg braking power' 0: no regenerative braking")
@@ -309,21 +318,21 @@ def vehicle_from_ttobench(train: str | Path | Mapping[str, Any]) -> Vehicle:
     try:
         return Vehicle(
             name=meta["id"],
-            mass=value("mass", _MASS, minimum="positive"),
+            mass=req("mass", _MASS, "positive"),
             rho=rho,
-            r0=value("rolling resistance r0", _FORCE),
-            r1=value("rolling resistance r1", _R1),
-            r2=value("rolling resistance r2", _R2),
-            max_traction_force=value("max traction force", _FORCE, minimum="positive"),
+            r0=req("rolling resistance r0", _FORCE),
+            r1=req("rolling resistance r1", _R1),
+            r2=req("rolling resistance r2", _R2),
+            max_traction_force=req("max traction force", _FORCE, "positive"),
             max_regen_force=regen_force,
-            max_friction_brake_force=value("max pn braking force", _FORCE, required=False) or 0.0,
-            max_speed=value("max speed", _SPEED, minimum="positive"),
-            max_traction_power=value("max traction power", _POWER, minimum="positive"),
+            max_friction_brake_force=opt("max pn braking force", _FORCE, "nonnegative") or 0.0,
+            max_speed=req("max speed", _SPEED, "positive"),
+            max_traction_power=req("max traction power", _POWER, "positive"),
             max_regen_power=regen_power,
             traction_efficiency=efficiencies["efficiency traction"],
             regen_efficiency=efficiencies["efficiency reg brake"],
-            max_acceleration=value("max acceleration", _ACCEL, required=False, minimum="positive"),
-            max_deceleration=value("max deceleration", _ACCEL, required=False, minimum="positive"),
+            max_acceleration=opt("max acceleration", _ACCEL, "positive"),
+            max_deceleration=opt("max deceleration", _ACCEL, "positive"),
             tunnel_resistance=_tunnel_table(src),
             description=(
                 f"TTOBench train {meta['id']} ({src.file}, {meta['library version']}). "
@@ -437,14 +446,14 @@ class Track:
     Attributes:
         id: ``metadata.id``.
         library_version: ``metadata["library version"]``.
-        source: The file the track came from (or ``"<dict>"``).
+        source: The file the track came from (or ``"<track dict>"``).
         stops: Stop positions [m]; the first is 0, the last is the track length.
         speed_limits: ``(position [m], limit [m/s])`` change points.
         gradients: ``(position [m], gradient [-])`` change points (``((0, 0),)`` if absent).
         curvatures: ``(position [m], radius at start [m], radius at end [m])``, signed,
             ``inf`` for straight track; the curvature 1/R is linear in between (clothoid);
             ``((0, inf, inf),)`` if absent.
-        tunnels: ``(position [m], length [m], cross section [m²])``.
+        tunnels: ``(position [m], length [m], cross section [m²])``; zero-length ones dropped.
         has_gradients: Whether the file has ``gradients``.
         has_curvatures: Whether the file has ``curvatures``.
     """
@@ -721,6 +730,7 @@ def route_from_ttobench(
     destination, everything in between) become ``Route.timing_points`` with positions from the
     origin and times from the departure.
 
+    A string ``track`` may end in ``[i-j]`` (the form of the route names) to select the stops.
     If ``track`` names a journey (a shipped journey id, or a journey dict or file) and
     ``journey`` is None, that journey is used with its ``associated track`` (a shipped track, or
     ``<id>.json`` next to the journey file or in ``../tracks/``).
@@ -746,6 +756,13 @@ def route_from_ttobench(
         ValueError: Invalid files, stop indices out of range, a journey for another track, or a
             journey without the times needed for the deadline.
     """
+    if isinstance(track, str) and (selection := _STOP_SELECTION.fullmatch(track)):
+        if (from_stop, to_stop) != (0, -1):
+            raise ValueError(
+                f"track {track!r} names its stops; do not also pass from_stop/to_stop "
+                f"({from_stop!r}, {to_stop!r})"
+            )
+        track, from_stop, to_stop = selection[1], int(selection[2]), int(selection[3])
     if journey is None:
         track, journey = _journey_as_track(track)
     trk = load_track(track)
@@ -762,6 +779,11 @@ def route_from_ttobench(
     time_source = "trip_time argument"
     if jny is not None:
         points, journey_time, journey_source = _journey_window(jny, trk, origin, dest)
+        if trip_time is None and journey_time is None:
+            raise ValueError(
+                f"{jny.source}: {journey_source}, so it gives no trip time; a trip time is "
+                "needed: pass trip_time="
+            )
         if trip_time is None:
             trip_time, time_source = journey_time, journey_source
     if trip_time is None:
@@ -770,7 +792,9 @@ def route_from_ttobench(
         trip_time = length / (DEFAULT_TRIP_TIME_FACTOR * mean_limit)
         time_source = "default: length / (0.75 × mean speed limit)"
     default_stops = i == 0 and j == len(trk.stops) - 1
-    name = f"ttobench:{trk.id}" + ("" if default_stops else f"[{i}-{j}]")
+    # a journey route is named by the journey, so that resolve_route(route.name) round-trips
+    base = trk.id if jny is None else jny.id
+    name = f"ttobench:{base}" + ("" if default_stops else f"[{i}-{j}]")
     metadata = {
         "source": "TTOBench",
         "track_id": trk.id,
@@ -893,30 +917,38 @@ def _journey_window(
             f"{jny.source}: 'timing points' reach {last!r} m, beyond the end of track {trk.id} "
             f"({trk.length!r} m)"
         )
-    at_origin = [k for k, p in enumerate(jny.points) if abs(p.position - origin) <= _STOP_TOLERANCE]
-    at_dest = [k for k, p in enumerate(jny.points) if abs(p.position - dest) <= _STOP_TOLERANCE]
-    if not at_origin or not at_dest:
-        where = "origin" if not at_origin else "destination"
+    tol = _STOP_TOLERANCE
+    at_origin = [k for k, p in enumerate(jny.points) if abs(p.position - origin) <= tol]
+    at_dest = [k for k, p in enumerate(jny.points) if abs(p.position - dest) <= tol]
+    if not at_origin:
         raise ValueError(
-            f"{jny.source}: no timing point at the {where} stop "
-            f"({origin if not at_origin else dest:g} m), so the journey gives no trip time; a "
-            "trip time is needed: pass trip_time= (or choose stops the journey times)"
+            f"{jny.source}: no timing point at the origin stop ({origin:g} m), so the journey's "
+            "times cannot be taken relative to the departure; choose stops the journey times"
         )
-    start, stop = at_origin[-1], at_dest[0]  # departure from the origin, arrival at the end
-    depart, arrive = jny.points[start], jny.points[stop]
+    start = at_origin[-1]  # the departure (the last point there)
+    depart = jny.points[start]
     # journeys README: "Time is measured relative to the start of the journey".
     t_dep = _first_defined(depart.earliest, depart.latest, 0.0 if start == 0 else None)
-    if arrive.latest is not None:
-        t_arr, text = arrive.latest, "journey: upper time constraint at the destination"
-    else:
-        t_arr = arrive.earliest
-        text = "journey: lower time constraint at the destination (no upper bound given)"
-    if t_dep is None or t_arr is None:
+    if t_dep is None:
         raise ValueError(
-            f"{jny.source}: the timing points at the origin and destination set no time, so the "
-            "journey gives no trip time; a trip time is needed: pass trip_time="
+            f"{jny.source}: 'timing points' values[{start}] (the departure from the origin) sets "
+            "no time, so the journey's times cannot be taken relative to the departure"
         )
-    text += " minus the earliest departure from the origin"
+    t_arr: float | None = None
+    if at_dest:
+        stop = at_dest[0]  # the arrival (the first point there)
+        arrive = jny.points[stop]
+        if arrive.latest is not None:
+            t_arr, text = arrive.latest, "journey: upper time constraint at the destination"
+        else:
+            t_arr = arrive.earliest
+            text = "journey: lower time constraint at the destination (no upper bound given)"
+        text += " minus the earliest departure from the origin"
+        if t_arr is None:
+            text = "the journey sets no time at the destination"
+    else:
+        stop = max(k for k, p in enumerate(jny.points) if p.position < dest)
+        text = f"the journey has no timing point at the destination ({dest:g} m)"
 
     def rel(t: float | None) -> float | None:
         return None if t is None else t - t_dep
@@ -925,7 +957,7 @@ def _journey_window(
         TimingPoint(p.position - origin, rel(p.earliest), rel(p.latest), p.v_min, p.v_max)
         for p in jny.points[start : stop + 1]
     )
-    return points, t_arr - t_dep, text
+    return points, None if t_arr is None else t_arr - t_dep, text
 
 
 def _first_defined(*values: float | None) -> float | None:
