@@ -1,0 +1,217 @@
+"""Observation layout of ``LiMETIME-v0``: names, bounds, and the per-route static table.
+
+The observation at node ``i`` (the start of control interval ``i``; ``i = N`` at the end) is a
+float32 vector. Four entries depend on the dynamic state (speed, time, previous force); the rest
+depend only on the route and ``i`` and are precomputed once per route as a ``(N + 1, dim)``
+table, so a step copies one row and writes four numbers.
+
+Reference scales: speeds by the vehicle's maximum speed ``v_max``, times by the deadline ``T``,
+positions by the route length ``L``, gradients by :data:`GRADIENT_SCALE`, the route length by
+:data:`ROUTE_LENGTH_SCALE`.
+
+Why every entry stays in its bounds, for every reachable state:
+
+* speed: ``E ≥ 0`` from the stepper, so ``v ≥ 0``; clipped at :data:`SPEED_CLIP` (reachable
+  only after an overspeed full braking could not prevent);
+* time used / left: ``t ≥ 0`` (``time_used ≥ 0`` is checked, ``dt ≥ 0``), so ``t/T ≥ 0`` and
+  ``1 − t/T ≤ 1``; clipped at 2 and −1 (more than 100 % late);
+* previous force: the applied force lies in ``[−F_brake(v0), F_traction(v0)]`` (the
+  protection only lowers it, never below full braking), inside the vehicle's absolute limits;
+  the reset option is checked against them;
+* distances: node positions are partial sums of positive lengths, ``0 ≤ s_i ≤ s_N = L``; a
+  stall point lies inside its interval; ``0 ≤ Δs_i ≤ L``;
+* schedule speed: ``T ≥`` minimum running time ``≥ L / v_max`` (checked for every route);
+* speed limits: ``0 < V_i = min(segment limit, v_max) ≤ v_max``; ``0 ≤ v_end ≤ v_max``
+  (checked);
+* gradients and route length: clipped (beyond ±40 ‰, beyond 100 km).
+
+The remaining clips (the static table, the force fraction) only guard against rounding.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from limetime_env.envs.rules import ForceEnvelope, force_fraction
+
+GRADIENT_SCALE = 0.04
+"""Gradient reference (40 ‰ ↦ 1); steeper grades saturate at ±1."""
+
+ROUTE_LENGTH_SCALE = 100_000.0
+"""Route length reference [m] (100 km ↦ 1); longer routes saturate at 1."""
+
+SPEED_CLIP = 2.0
+"""Upper bound of the speed entry (2 v_max)."""
+
+TIME_CLIP = 2.0
+"""Upper bound of the time-used entry (twice the deadline)."""
+
+
+@dataclass(frozen=True)
+class Feature:
+    """One observation entry: name, formula, unit of the raw quantity, bounds, clip note."""
+
+    name: str
+    formula: str
+    unit: str
+    low: float
+    high: float
+    note: str = ""
+
+
+# Indices of the dynamic entries (written every step).
+SPEED, TIME_USED, TIME_LEFT, PREVIOUS_FORCE = 0, 1, 2, 3
+DISTANCE_DONE, DISTANCE_LEFT = 4, 5
+N_FIXED = 12
+"""Entries before the lookahead block."""
+
+FIXED_FEATURES = (
+    Feature(
+        "speed",
+        "v / v_max",
+        "m/s",
+        0.0,
+        SPEED_CLIP,
+        "clipped at 2; above 1 only after an overspeed full braking could not prevent",
+    ),
+    Feature("time_used", "t / T", "s", 0.0, TIME_CLIP, "clipped at 2 (100 % late)"),
+    Feature("time_left", "(T − t) / T", "s", -1.0, 1.0, "clipped at −1 (100 % late)"),
+    Feature(
+        "previous_force",
+        "u_prev / u_max (traction), u_prev / F_brake,max (braking)",
+        "N",
+        -1.0,
+        1.0,
+        "0 when no previous force is given at reset",
+    ),
+    Feature("distance_done", "s / L", "m", 0.0, 1.0),
+    Feature("distance_left", "(L − s) / L", "m", 0.0, 1.0),
+    Feature("interval_length", "Δs_i / L", "m", 0.0, 1.0, "0 at the end"),
+    Feature("route_length", "L / 100 km", "m", 0.0, 1.0, "clipped at 1 (routes over 100 km)"),
+    Feature(
+        "schedule_speed",
+        "(L / T) / v_max",
+        "m/s",
+        0.0,
+        1.0,
+        "≤ 1 since T ≥ minimum running time ≥ L / v_max",
+    ),
+    Feature("speed_limit", "V_i / v_max", "m/s", 0.0, 1.0, "v_end / v_max at the end"),
+    Feature(
+        "speed_limit_end",
+        "V̄_i / v_max: min(V_i, V_{i+1}), v_end for the last interval",
+        "m/s",
+        0.0,
+        1.0,
+    ),
+    Feature("gradient", "g_i / 0.04", "–", -1.0, 1.0, "clipped at ±1 (±40 ‰); 0 at the end"),
+)
+assert len(FIXED_FEATURES) == N_FIXED
+
+
+def features(lookahead: int) -> tuple[Feature, ...]:
+    """All entries for a lookahead of ``lookahead`` intervals, in order."""
+    limits = tuple(
+        Feature(
+            f"speed_limit_ahead_{j}",
+            f"V_(i+{j}) / v_max",
+            "m/s",
+            0.0,
+            1.0,
+            "v_end / v_max past the end",
+        )
+        for j in range(1, lookahead + 1)
+    )
+    grads = tuple(
+        Feature(f"gradient_ahead_{j}", f"g_(i+{j}) / 0.04", "–", -1.0, 1.0, "0 past the end")
+        for j in range(1, lookahead + 1)
+    )
+    return FIXED_FEATURES + limits + grads
+
+
+def bounds(lookahead: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(low, high)`` float32 arrays of the observation space."""
+    feats = features(lookahead)
+    low = np.array([f.low for f in feats], dtype=np.float32)
+    high = np.array([f.high for f in feats], dtype=np.float32)
+    return low, high
+
+
+def static_table(
+    lengths: np.ndarray,
+    gradients: np.ndarray,
+    limits: np.ndarray,
+    v_end: float,
+    v_max: float,
+    trip_time: float,
+    lookahead: int,
+) -> np.ndarray:
+    """The route-dependent entries at every node ``i = 0 … N``, shape ``(N + 1, dim)``.
+
+    Dynamic entries are left 0 and written by :func:`write_dynamic`. The clips only guard
+    rounding except where :data:`FIXED_FEATURES` says otherwise.
+
+    Args:
+        lengths: Interval lengths Δs_i [m], shape (N,).
+        gradients: Gradients g_i [-], shape (N,).
+        limits: Speed limits ``min(segment limit, v_max)`` [m/s], shape (N,).
+        v_end: Speed at the final stop [m/s].
+        v_max: Vehicle maximum speed [m/s].
+        trip_time: Deadline T [s].
+        lookahead: Number of intervals ahead.
+    """
+    n = len(lengths)
+    k = lookahead
+    positions = np.concatenate([[0.0], np.cumsum(lengths)])
+    total = positions[-1]
+    table = np.zeros((n + 1, N_FIXED + 2 * k))
+    # Padded per-interval arrays: index j ≥ n is "past the end".
+    lim = np.concatenate([limits, np.full(k + 1, v_end)]) / v_max
+    grad = np.concatenate([gradients, np.zeros(k + 1)]) / GRADIENT_SCALE
+    ds = np.concatenate([lengths, [0.0]])
+    ends = np.concatenate([np.minimum(limits[:-1], limits[1:]), [v_end, v_end]]) / v_max
+    rows = np.arange(n + 1)
+    table[:, DISTANCE_DONE] = positions / total
+    table[:, DISTANCE_LEFT] = (total - positions) / total
+    table[:, 6] = ds / total
+    table[:, 7] = total / ROUTE_LENGTH_SCALE
+    table[:, 8] = total / trip_time / v_max
+    table[:, 9] = lim[rows]
+    table[:, 10] = ends[rows]
+    table[:, 11] = grad[rows]
+    for j in range(1, k + 1):
+        table[:, N_FIXED + j - 1] = lim[rows + j]
+        table[:, N_FIXED + k + j - 1] = grad[rows + j]
+    low, high = bounds(k)
+    return np.clip(table, low, high).astype(np.float32)
+
+
+def write_dynamic(
+    obs: np.ndarray,
+    v: float,
+    t: float,
+    u_prev: float,
+    v_max: float,
+    trip_time: float,
+    envelope: ForceEnvelope,
+) -> None:
+    """Write speed, time used, time left and previous force into ``obs`` (in place).
+
+    Args:
+        obs: A row of the static table (a copy), modified in place.
+        v: Speed [m/s].
+        t: Time since departure [s].
+        u_prev: Force of the previous interval [N] (0 if none).
+        v_max: Vehicle maximum speed [m/s].
+        trip_time: Deadline T [s].
+        envelope: Force envelope (for the force fraction).
+    """
+    x = v / v_max
+    obs[SPEED] = x if x < SPEED_CLIP else SPEED_CLIP
+    x = t / trip_time
+    obs[TIME_USED] = x if x < TIME_CLIP else TIME_CLIP
+    x = 1.0 - x
+    obs[TIME_LEFT] = x if x > -1.0 else -1.0
+    obs[PREVIOUS_FORCE] = force_fraction(u_prev, envelope)
