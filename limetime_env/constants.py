@@ -11,3 +11,6 @@ KWH = 3.6e6
 
 MJ = 1e6
 """One MJ in J."""
+
+COMFORT_LAMBDA = 500.0
+"""Comfort weight λ of SPEC §5 / thesis Table 6 [m]: comfort cost ``λ |u_i − u_{i−1}|`` [J]."""

@@ -17,12 +17,10 @@ import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
+from limetime_env.constants import COMFORT_LAMBDA
 from limetime_env.dynamics import E_TOL, phi
 from limetime_env.simulator import OVERSPEED_TOL
 from limetime_env.vehicle import Vehicle
-
-COMFORT_LAMBDA = 500.0
-"""Comfort weight λ of SPEC §5 / thesis Table 6 [m]: comfort cost ``λ |u_i − u_{i−1}|`` [J]."""
 
 SPEED_TOL = OVERSPEED_TOL
 """Speeds up to this much [m/s] above a bound are rounding (the simulator's overspeed rule)."""
