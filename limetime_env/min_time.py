@@ -36,7 +36,14 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-from limetime_env.numerical import Arc, ForceEnvelope, ForceLaw, power_law
+from limetime_env.numerical import (
+    Arc,
+    ForceEnvelope,
+    ForceLaw,
+    balanced,
+    guess_speed,
+    power_law,
+)
 from limetime_env.physics import interval_coefficients
 from limetime_env.route import Route
 from limetime_env.vehicle import Vehicle
@@ -106,7 +113,7 @@ class _Curve:
         if v0 == 0.0 and f <= 0.0:
             self.stop = 0.0  # cannot leave standstill
             return
-        if v0 > 0.0 and _balanced(law, v0, f):
+        if v0 > 0.0 and balanced(law, v0, f):
             return  # constant speed
         self.direction = d = 1 if f > 0.0 else -1
         if d < 0 and v0 == ranges[j][0]:
@@ -116,7 +123,7 @@ class _Curve:
         while True:
             lo, hi, law = ranges[j]
             f = law.force(v) if v > 0.0 else law.a
-            if f * d <= 0.0 or (v > 0.0 and _balanced(law, v, f)):  # equilibrium at a kink
+            if f * d <= 0.0 or (v > 0.0 and balanced(law, v, f)):  # equilibrium at a kink
                 self.pieces.append((None, v, None, s, t, _INF, _INF))
                 return
             arc = Arc(law, v, d)
@@ -140,7 +147,7 @@ class _Curve:
         d = self.direction
         if d == 0 or (w - self.v0) * d < 0.0:
             return None
-        for arc, v_from, v_to, s_from, t_from, _, _ in self.pieces:
+        for arc, _, v_to, s_from, t_from, _, _ in self.pieces:
             if arc is None:
                 return None
             if v_to is not None and (v_to - w) * d < 0.0:
@@ -169,7 +176,7 @@ class _Curve:
                 return v_to, t_to, False
             goal = dist - s_from
             x_hi = arc.parameter(v_to) if v_to is not None else arc.x_max
-            s1, t1, v1 = arc.solve(goal, 0.0, 0.0, x_hi, _guess(arc, goal))
+            s1, t1, v1 = arc.solve(goal, 0.0, x_hi, guess_speed(arc.law, arc.va, goal))
             return v1, t_from + t1, False
         last = self.pieces[-1]
         return 0.0, last[6], True
@@ -177,19 +184,6 @@ class _Curve:
     def speed(self, dist: float) -> float:
         """Speed after ``dist`` metres (0 after a stop)."""
         return self.at_distance(dist)[0]
-
-
-def _guess(arc: Arc, goal: float) -> float:
-    from limetime_env.numerical import guess_speed
-
-    return guess_speed(arc.law, arc.va, goal)
-
-
-def _balanced(law: ForceLaw, v: float, f: float) -> bool:
-    scale = abs(law.a) + v * (abs(law.c1) + abs(law.c2) * v)
-    if law.beta != 0.0:
-        scale += abs(law.beta) / v
-    return abs(f) <= 1e-12 * scale
 
 
 def _laws(
@@ -292,7 +286,7 @@ def minimum_time_profile(route: Route, vehicle: Vehicle) -> MinTimeProfile:
                 parts.append(("cruise", hit[0], d_c))
         else:
 
-            def gap(d: float) -> float:
+            def gap(d: float, cf: _Curve = cf, cb: _Curve = cb, length: float = length) -> float:
                 return cf.speed(d) - cb.speed(length - d)
 
             g_c = gap(d_c)

@@ -12,6 +12,9 @@ where the applied force ``f`` is piecewise of the form ``α + β/v``:
   friction ``min(B − electric, F_f)``, so ``f = −min(B, e(v) + F_f)``; without a friction brake
   the applied braking force itself is limited by the regenerative envelope.
 
+A traction command above ``u_max`` is not clipped (as in the closed form; the environment clips
+actions), while a braking command beyond the brakes' envelope is, by the rule above.
+
 Distance and time are therefore one-dimensional integrals over speed::
 
     s(v) = ∫ m ρ v dv / F(v),        t(v) = ∫ m ρ dv / F(v).
@@ -25,8 +28,18 @@ safeguarded Newton and deflation)::
                     + (B/2) log(Q(v)/Q(v_a)) + (C + B c) ∫ dv/Q,     Q = (v − c)² + e,
 
 with ``A_j = p(r_j)/N'(r_j)``, every logarithm as ``log1p`` of a small ratio and ``∫ dv/Q`` in an
-arctangent difference form, free of cancellation. Accuracy is that of a few elementary functions
-(relative 1e-13 or better in the tests), not of a quadrature rule.
+arctangent difference form, free of cancellation; the speed increment ``v − v_a`` is formed from
+the solve variable directly (``expm1``), never by subtracting two speeds. Accuracy is that of a
+few elementary functions, not of a quadrature rule: ~1e-15 against 30-digit mpmath integrals,
+and within the ~1e-11 resolution of a DOP853 ``solve_ivp`` reference (tests). A Gauss–Legendre
+rule was the alternative considered; the closed form is exact on every branch shape
+(including the logarithmic end-point behaviour at an equilibrium, which a fixed rule only
+resolves after a substitution) and costs a few ``log1p``/``atan`` per evaluation.
+
+Known limit: when two roots of ``N`` nearly coincide *on* the path (regenerative braking on the
+one descent whose gradient makes the runaway and the holding speed merge), the residues grow
+like ``1/gap`` and relative accuracy degrades in proportion; the physical problem is equally
+ill-conditioned there.
 
 The end speed of an interval solves ``s(v1) = Δs`` by safeguarded Newton. Near an equilibrium
 speed ``v_r`` (``F(v_r) = 0``, e.g. cruising at the balancing speed) ``s`` diverges
@@ -53,9 +66,13 @@ from __future__ import annotations
 
 import bisect
 import math
-from typing import Any
+from typing import TYPE_CHECKING
 
 from limetime_env.dynamics import E_TOL, IntervalResult
+
+if TYPE_CHECKING:
+    from limetime_env.simulator import IntervalStepper
+    from limetime_env.vehicle import Vehicle
 
 _INF = math.inf
 
@@ -82,14 +99,6 @@ def _atanc(z: float) -> float:
     if abs(z) < 1e-5:
         return 1.0 - z * z / 3.0
     return math.atan(z) / z
-
-
-def _log_ratio(v: float, va: float, r: float) -> float:
-    """``log((v − r)/(va − r))`` for ``v`` on the same side of ``r`` as ``va`` (log1p form)."""
-    x = (v - va) / (va - r)
-    if x <= -1.0:
-        return -_INF
-    return math.log1p(x)
 
 
 def _inv_quadratic_integral(x0: float, d: float, e: float) -> float:
@@ -119,15 +128,8 @@ def _polyval(c: list[float], x: float) -> float:
     return acc
 
 
-def _polymul(a: list[float], b: list[float]) -> list[float]:
-    out = [0.0] * (len(a) + len(b) - 1)
-    for i, x in enumerate(a):
-        for j, y in enumerate(b):
-            out[i + j] += x * y
-    return out
-
-
 def _polysub(a: list[float], b: list[float]) -> list[float]:
+    """``a − b`` (coefficients low → high)."""
     n = max(len(a), len(b))
     return [(a[i] if i < len(a) else 0.0) - (b[i] if i < len(b) else 0.0) for i in range(n)]
 
@@ -568,12 +570,15 @@ class Arc:
         return p / g
 
     def solve(
-        self, target: float, x_lo: float, s_lo: float, x_hi: float, guess_speed: float
+        self, target: float, x_lo: float, x_hi: float, guess_speed: float
     ) -> tuple[float, float, float]:
-        """Parameter where the distance equals ``target`` in ``[x_lo, x_hi]``.
+        """``(s, t, v)`` where the distance from the start equals ``target``.
 
-        ``s(x_lo) = s_lo ≤ target ≤ s(x_hi)`` (``x_hi`` may be ``inf``). Safeguarded Newton from
-        ``guess_speed``. Returns ``(s, t, v)`` at the solution.
+        The solution lies in ``[x_lo, x_hi]`` with ``s(x_lo) ≤ target ≤ s(x_hi)`` (``x_hi`` may
+        be ``inf``). Newton on ``s(x) − target`` with ``ds/dx`` from :meth:`rate`, kept inside
+        the shrinking bracket (bisection or expansion when a step would leave it), started at
+        the parameter of ``guess_speed``; stops at ``|s − target| ≤ 1e-14 target`` or when the
+        step no longer changes ``x``. ``s`` is smooth and strictly increasing in ``x``.
         """
         x = self.parameter(guess_speed) if self.inside(guess_speed) else math.nan
         lo, hi = x_lo, x_hi
@@ -643,7 +648,7 @@ class ForceEnvelope:
     (module docstring for the envelope).
     """
 
-    def __init__(self, vehicle: Any) -> None:
+    def __init__(self, vehicle: Vehicle) -> None:
         self.p_trac = vehicle.max_traction_power
         self.f_regen = vehicle.max_regen_force
         self.p_regen = vehicle.max_regen_power
@@ -684,7 +689,7 @@ class ForceEnvelope:
         cuts = sorted(set(c for c in cuts if 0.0 < c < _INF))
         edges = [0.0] + cuts + [_INF]
         out = []
-        for lo, hi in zip(edges[:-1], edges[1:]):
+        for lo, hi in zip(edges[:-1], edges[1:], strict=False):
             vm = 0.5 * (lo + hi) if hi < _INF else 2.0 * lo + 1.0
             power_limited = pr is not None and pr / vm < re
             elim = pr / vm if power_limited else re
@@ -720,7 +725,7 @@ def power_law(a: float, beta: float, c1: float, c2: float, m_rho: float) -> Forc
     key = (a, beta, c1, c2, m_rho)
     law = _POWER_LAWS.get(key)
     if law is None:
-        if len(_POWER_LAWS) >= 65536:
+        if len(_POWER_LAWS) >= 8192:
             _POWER_LAWS.clear()
         law = _POWER_LAWS[key] = ForceLaw(a, beta, c1, c2, m_rho)
     return law
@@ -729,7 +734,7 @@ def power_law(a: float, beta: float, c1: float, c2: float, m_rho: float) -> Forc
 class _Context:
     """Per-stepper constants and caches of the numerical path."""
 
-    def __init__(self, stepper: Any) -> None:
+    def __init__(self, stepper: IntervalStepper) -> None:
         veh = stepper.vehicle
         self.vehicle = veh
         self.envelope = ForceEnvelope(veh)
@@ -759,16 +764,19 @@ class _Context:
                 self.cuts_regen = sorted(rpm_speeds + [p / -q for q in trq if q < 0.0])
 
     def law(self, i: int, alpha: float, beta: float) -> ForceLaw:
-        """The factored law of interval ``i`` for applied force ``α + β/v`` (cached)."""
+        """The factored law of interval ``i`` for applied force ``α + β/v``.
+
+        Power branches (``β ≠ 0``) do not depend on the command and are cached; the quadratic
+        branches of a command are rebuilt (about 1.5 µs, cheaper than a cache that grows with
+        every new command).
+        """
+        if beta == 0.0:
+            return ForceLaw(alpha - self.c0[i], 0.0, self.c1, self.c2[i], self.m_rho)
         key = (i, alpha, beta)
         law = self._laws.get(key)
         if law is None:
-            if beta != 0.0:  # power branches do not depend on the command: share them
-                law = power_law(alpha - self.c0[i], beta, self.c1, self.c2[i], self.m_rho)
-            else:
-                law = ForceLaw(alpha - self.c0[i], beta, self.c1, self.c2[i], self.m_rho)
-            if beta != 0.0 or len(self._laws) < 20000:
-                self._laws[key] = law
+            law = power_law(alpha - self.c0[i], beta, self.c1, self.c2[i], self.m_rho)
+            self._laws[key] = law
         return law
 
     def cuts(self, beta_e: float) -> list[float]:
@@ -790,7 +798,8 @@ class _Context:
         return en.cell_efficiency(row, col, braking), row, col
 
 
-def _context(stepper: Any) -> _Context:
+def _context(stepper: IntervalStepper) -> _Context:
+    """The numerical constants of a stepper, built on first use and kept on it."""
     ctx = stepper.__dict__.get("_numerical_context")
     if ctx is None:
         ctx = _Context(stepper)
@@ -858,10 +867,12 @@ class _Tally:
     def result(self, E1: float, dt: float, dist: float, stalled: bool) -> IntervalResult:
         """The interval's :class:`IntervalResult`."""
         tq = (self.tmin, self.tmax) if self.tmin <= self.tmax else (0.0, 0.0)
-        return IntervalResult(E1, dt, dist, stalled, self.wheel, self.battery, tuple(self.cells), tq)
+        return IntervalResult(
+            E1, dt, dist, stalled, self.wheel, self.battery, tuple(self.cells), tq
+        )
 
 
-def _balanced(law: ForceLaw, v: float, f: float) -> bool:
+def balanced(law: ForceLaw, v: float, f: float) -> bool:
     """Whether ``F(v) = f`` is zero to rounding (exact cruise): ``|F| ≤ 1e-12 Σ |terms|``."""
     scale = abs(law.a) + v * (abs(law.c1) + abs(law.c2) * v)
     if law.beta != 0.0:
@@ -869,7 +880,7 @@ def _balanced(law: ForceLaw, v: float, f: float) -> bool:
     return abs(f) <= 1e-12 * scale
 
 
-def numerical_interval(stepper: Any, i: int, E0: float, u: float) -> IntervalResult:
+def numerical_interval(stepper: IntervalStepper, i: int, E0: float, u: float) -> IntervalResult:
     """Outcome of interval ``i`` entered with ``E0`` [J/kg] under command ``u``, exact to rounding.
 
     Args:
@@ -898,7 +909,7 @@ def numerical_interval(stepper: Any, i: int, E0: float, u: float) -> IntervalRes
     if v == 0.0 and f <= 0.0:  # at standstill and cannot move
         tally.add(rng, 0.0, 0.0, 0.0, 0.0)
         return tally.result(0.0, _INF, 0.0, True)
-    if v > 0.0 and _balanced(law, v, f):  # exact cruise
+    if v > 0.0 and balanced(law, v, f):  # exact cruise
         tally.add(rng, v, v, ds, ds / v)
         return tally.result(E0, ds / v, ds, False)
     direction = 1 if f > 0.0 else -1
@@ -921,9 +932,13 @@ def numerical_interval(stepper: Any, i: int, E0: float, u: float) -> IntervalRes
             cut_list = ctx.cuts(rng[5])
             stop = v_end if reachable else asym
             if direction > 0:
-                targets = cut_list[bisect.bisect_right(cut_list, v) : bisect.bisect_left(cut_list, stop)]
+                targets = cut_list[
+                    bisect.bisect_right(cut_list, v) : bisect.bisect_left(cut_list, stop)
+                ]
             else:
-                targets = cut_list[bisect.bisect_left(cut_list, stop) : bisect.bisect_left(cut_list, v)]
+                targets = cut_list[
+                    bisect.bisect_left(cut_list, stop) : bisect.bisect_left(cut_list, v)
+                ]
                 targets.reverse()
         if reachable and v_end < _INF:
             targets.append(v_end)
@@ -950,7 +965,7 @@ def numerical_interval(stepper: Any, i: int, E0: float, u: float) -> IntervalRes
                 if new_key != key:  # the applied law changes: a new arc from v
                     law = ctx.law(i, rng[2], rng[3])
                     f = law.force(v)
-                    if f * direction <= 0.0 or _balanced(law, v, f):  # equilibrium at a kink
+                    if f * direction <= 0.0 or balanced(law, v, f):  # equilibrium at a kink
                         s_left = goal - s_prev
                         tally.add(rng, v, v, s_left, s_left / v)
                         return tally.result(0.5 * v * v, t_total + s_left / v, ds, False)
@@ -961,6 +976,6 @@ def numerical_interval(stepper: Any, i: int, E0: float, u: float) -> IntervalRes
                 continue
             xb = arc.x_max
         # the interval ends on this arc between x_prev and xb
-        s1, t1, v1 = arc.solve(goal, x_prev, s_prev, xb, guess_speed(law, v, goal - s_prev))
+        s1, t1, v1 = arc.solve(goal, x_prev, xb, guess_speed(law, v, goal - s_prev))
         tally.add(rng, v, v1, s1 - s_prev, t1 - t_prev)
         return tally.result(0.5 * v1 * v1, t_total + t1 - t_prev, ds, False)

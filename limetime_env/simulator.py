@@ -6,8 +6,10 @@ for the environment, the MILP plans and the agents alike. Pure functions, no Gym
 
 * Thesis-type vehicles (no linear resistance ``r1``, no power envelope): closed form,
   :mod:`limetime_env.dynamics`.
-* Otherwise (Davis ``r1 ≠ 0``, power limits ``u ≤ P/v``): accurate one-dimensional quadrature,
-  :mod:`limetime_env.numerical`.
+* Otherwise (Davis ``r1 ≠ 0``, power limits ``u ≤ P/v``): the same one-dimensional integrals
+  ``s(v) = ∫ mρ v dv / F(v)`` and ``t(v) = ∫ mρ dv / F(v)``, integrated exactly by partial
+  fractions on each branch of the force law, with the end speed found by a safeguarded Newton
+  solve, :mod:`limetime_env.numerical`.
 
 Curve and tunnel resistance only change the interval coefficients ``c0_i`` and ``c2_i``
 (:mod:`limetime_env.physics`), so they keep the closed form where it applies.
@@ -212,13 +214,22 @@ def simulate(
         flagged, not corrected.
 
     Raises:
-        ValueError: Forces of the wrong length or non-finite, a negative ``e0``.
+        ValueError: Forces of the wrong length, non-finite or outside the vehicle's static
+            force range ``[u_min, u_max]`` (nothing is clipped silently), a negative ``e0``.
     """
     u = check.finite_array("forces", forces)
     if u.ndim != 1 or u.size != route.n:
         raise ValueError(
             f"forces must hold one value per control interval ({route.n} for route "
             f"{route.name!r}), got shape {u.shape}"
+        )
+    tol = 1e-9 * max(vehicle.u_max, vehicle.max_brake_force)
+    outside = (u > vehicle.u_max + tol) | (u < vehicle.u_min - tol)
+    if outside.any():
+        k = int(np.argmax(outside))
+        raise ValueError(
+            f"forces[{k}] = {u[k]!r} N is outside the vehicle's force range "
+            f"[{vehicle.u_min!r}, {vehicle.u_max!r}] N"
         )
     e0 = 0.5 * route.v_start**2 if e0 is None else check.nonnegative("e0", e0)
     stepper = IntervalStepper(route, vehicle, efficiency_map)

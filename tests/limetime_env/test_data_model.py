@@ -223,3 +223,13 @@ def test_curve_resistance_roeckl():
     assert curve_resistance_permil(130.0) == pytest.approx(500.0 / 100.0)
     with pytest.raises(ValueError, match="radius"):
         curve_resistance_permil(20.0)
+
+
+def test_simulate_rejects_forces_outside_the_vehicle_range():
+    from limetime_env import simulate
+
+    route, vehicle = Route.preset("thesis-1"), Vehicle.preset("thesis")
+    forces = np.zeros(route.n)
+    forces[3] = 5e5
+    with pytest.raises(ValueError, match=r"forces\[3\].*outside"):
+        simulate(forces, route, vehicle)

@@ -148,7 +148,9 @@ closed_cases = st.fixed_dictionaries(
 
 
 def closed_case(c: dict) -> tuple:
-    step = stepper(c["length"], c["gradient"], curve_radius=c["curve"], tunnel_cross_section=c["tunnel"])
+    step = stepper(
+        c["length"], c["gradient"], curve_radius=c["curve"], tunnel_cross_section=c["tunnel"]
+    )
     E0 = 0.5 * c["v0"] ** 2
     res = step.step(0, E0, float(c["u"]))
     ref = ivp(step.c0[0], step.c2[0], c["length"], E0, float(c["u"]))
@@ -210,3 +212,11 @@ def test_map_battery_energy_matches_fine_quadrature(v0: float, u: float, gradien
     battery = (u * eff if u < 0 else u / eff).sum() * (length / n)
     # a column edge falls inside one of the n cells at most once per edge: error <= edges·Δs·|u|
     assert res.battery == pytest.approx(battery, abs=4 * abs(u) * length / n)
+
+
+@pytest.mark.slow
+@settings(max_examples=4000, deadline=None, suppress_health_check=list(HealthCheck))
+@given(closed_cases)
+def test_closed_form_long_sweep(c: dict) -> None:
+    """The closed-form cross-check over thousands of cases (``pytest -m slow``)."""
+    test_closed_form_matches_solve_ivp.hypothesis.inner_test(c)

@@ -87,9 +87,13 @@ def test_profile_invariants(vehicle: Vehicle, name: str) -> None:
     assert prof.speeds[0] == pytest.approx(route.v_start)
     assert prof.speeds[-1] == pytest.approx(route.v_end, abs=1e-9)
     assert prof.running_time == prof.times[-1] == prof.node_times[-1]
-    assert prof.node_speeds == pytest.approx(np.interp(route.positions, prof.positions, prof.speeds))
+    assert prof.node_speeds == pytest.approx(
+        np.interp(route.positions, prof.positions, prof.speeds)
+    )
     # never above the limit of the segment it is in (nor the node limits)
-    seg = np.clip(np.searchsorted(route.positions, prof.positions, side="right") - 1, 0, route.n - 1)
+    seg = np.clip(
+        np.searchsorted(route.positions, prof.positions, side="right") - 1, 0, route.n - 1
+    )
     limit = np.minimum(route.speed_limits[seg], vehicle.max_speed)
     assert (prof.speeds <= limit * (1 + 1e-9)).all()
     node_lim = np.minimum(route.node_speed_limits, vehicle.max_speed)

@@ -1,4 +1,4 @@
-"""The numerical interval path (Davis r1, power envelopes, friction brakes) against independent code.
+"""The numerical interval path (Davis r1, power envelopes, friction brakes) vs independent code.
 
 Reference: the equation of motion in **time**, ``ds/dt = v``, ``m ρ dv/dt = F(v)``, integrated by
 ``scipy.integrate.solve_ivp`` (DOP853, rtol 1e-13) with the applied force written out here from
@@ -21,7 +21,6 @@ from scipy.integrate import quad, solve_ivp
 
 from limetime_env import EfficiencyMap, Route, Segment, Vehicle
 from limetime_env.constants import GRAVITY
-from limetime_env.dynamics import linear_motion
 from limetime_env.numerical import ForceLaw, numerical_interval
 from limetime_env.simulator import IntervalStepper
 
@@ -83,7 +82,8 @@ def cut_speeds(veh: Vehicle, u: float, emap: EfficiencyMap | None) -> list[float
         cuts += [r / veh.rpm_per_speed for r in emap.rpm_edges[1:-1]]
         for p, sign in ((veh.max_traction_power, 1), (veh.max_regen_power, -1)):
             if p:
-                cuts += [p * veh.torque_per_force / abs(t) for t in emap.torque_edges if t * sign > 0]
+                kt = veh.torque_per_force
+                cuts += [p * kt / abs(t) for t in emap.torque_edges if t * sign > 0]
     return sorted(c for c in cuts if 0.0 < c < 1e4)
 
 
@@ -263,6 +263,16 @@ def test_stall_returns_the_stop_distance_and_time() -> None:
     assert_close(res, ref, E0, energy=True)
 
 
+def test_stopping_exactly_at_the_end_is_not_a_stall() -> None:
+    """An interval as long as the stop distance ends at standstill (E1 = 0, finite time)."""
+    E0 = 0.5 * 25.0**2
+    stop = one_interval(VIRM6, 5000.0, 0.0).step(0, E0, -VIRM6.max_regen_force)
+    assert stop.stalled
+    res = one_interval(VIRM6, stop.distance, 0.0).step(0, E0, -VIRM6.max_regen_force)
+    assert not res.stalled and res.E1 == 0.0 and res.distance == stop.distance
+    assert res.dt == pytest.approx(stop.dt, rel=1e-12)
+
+
 def test_torque_range_along_the_power_envelope() -> None:
     step = one_interval(VIRM6, 3000.0, 0.0)
     res = step.step(0, 0.5 * 10.0**2, VIRM6.max_traction_force)
@@ -348,6 +358,7 @@ def test_battery_energy_with_map_matches_cellwise_quadrature(c: dict) -> None:
     """∫ f_e / η(TRQ, RPM(v)) ds: the reference integrates the electric power in time and applies
     the map cell of each stretch between cell-edge crossings (map lookup, not numerical.py)."""
     res, ref, E0 = run_case(c, TABLE9)
+    event(f"{min(len(res.cells), 3)}{'+' if len(res.cells) >= 3 else ''} map cells")
     assert_close(res, ref, E0, energy=True)
     if res.cells:  # the cells passed tile the distance driven
         assert sum(m for _, _, m in res.cells) == pytest.approx(res.distance, rel=1e-9)
@@ -375,4 +386,13 @@ def test_regenerative_runaway_on_a_steep_descent() -> None:
     res = step.step(0, E0, -VIRM6.max_regen_force)
     assert res.E1 > E0
     ref = reference(VIRM6, step.c0[0], step.c2[0], 3000.0, E0, -VIRM6.max_regen_force)
+    assert_close(res, ref, E0, energy=True)
+
+
+@pytest.mark.slow
+@settings(max_examples=4000, deadline=None, suppress_health_check=list(HealthCheck))
+@given(st.one_of(cases, power_cases), st.booleans())
+def test_long_sweep_against_solve_ivp(c: dict, with_map: bool) -> None:
+    """The same cross-checks over thousands of cases (``pytest -m slow``)."""
+    res, ref, E0 = run_case(c, TABLE9 if with_map else None)
     assert_close(res, ref, E0, energy=True)
