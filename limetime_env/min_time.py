@@ -17,7 +17,7 @@ Every trajectory that respects the limits satisfies ``v(s) ≤ min(v_f, v_b, V)`
 any piecewise-constant-force one: a deadline below it is physically impossible.
 
 Within a segment each part of the profile is an arc of the interval ODE under a constant command,
-so distances and times come from the closed-form integrals of :mod:`limetime_env.numerical`
+so distances and times come from the closed-form integrals of :mod:`limetime_env.arcs`
 (accurate to rounding), not from time stepping. A traction arc meets the braking curve at most
 once per segment (at a crossing ``v_f' − v_b' = (F_t − F_b)/(m ρ v) > 0``), found by Brent's
 method on the position.
