@@ -152,6 +152,27 @@ class Route:
             )
         set_(self, "timing_points", tuple(self.timing_points))
 
+    def __hash__(self) -> int:
+        # cached: routes key the simulator's stepper cache and hashing 100s of segments is slow
+        h = self.__dict__.get("_hash")
+        if h is None:
+            h = hash(
+                (
+                    self.name,
+                    self.segments,
+                    self.trip_time,
+                    self.v_start,
+                    self.v_end,
+                    self.timing_points,
+                )
+            )
+            self.__dict__["_hash"] = h
+        return h
+
+    def __getstate__(self) -> dict[str, Any]:
+        # str hashes differ between processes: never ship the cached hash
+        return {k: v for k, v in self.__dict__.items() if k != "_hash"}
+
     # ------------------------------------------------------------------ array views
     @property
     def n(self) -> int:

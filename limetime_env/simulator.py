@@ -17,6 +17,7 @@ Curve and tunnel resistance only change the interval coefficients ``c0_i`` and `
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -232,33 +233,49 @@ def simulate(
             f"[{vehicle.u_min!r}, {vehicle.u_max!r}] N"
         )
     e0 = 0.5 * route.v_start**2 if e0 is None else check.nonnegative("e0", e0)
-    stepper = IntervalStepper(route, vehicle, efficiency_map)
-    return run_stepper(stepper, u, e0)
+    return run_stepper(_cached_stepper(route, vehicle, efficiency_map), u, e0)
+
+
+@functools.lru_cache(maxsize=64)
+def _cached_stepper(
+    route: Route, vehicle: Vehicle, efficiency_map: EfficiencyMap | None
+) -> IntervalStepper:
+    """Steppers are immutable after construction; reuse them for repeated replays."""
+    return IntervalStepper(route, vehicle, efficiency_map)
 
 
 def run_stepper(stepper: IntervalStepper, u: np.ndarray, e0: float) -> Trajectory:
     """Run a prepared :class:`IntervalStepper` over the force profile ``u`` from ``e0``."""
     n = stepper.n
-    E = np.full(n + 1, np.nan)
-    t = np.full(n + 1, np.nan)
-    wheel = np.zeros(n)
-    battery = np.zeros(n)
-    trq = np.full((n, 2), np.nan)
-    cells: list[tuple[tuple[int, int, float], ...]] = [()] * n
-    E[0], t[0] = e0, 0.0
+    E_list = [e0]
+    t_list = [0.0]
+    results = []
     stall_interval = None
     stall_position = None
     positions = stepper.route.positions
-    for i in range(n):
-        res = stepper.step(i, float(E[i]), float(u[i]))
-        wheel[i], battery[i], trq[i] = res.wheel, res.battery, res.torque
-        cells[i] = res.cells
+    step = stepper.step
+    for i, ui in enumerate(u.tolist()):
+        res = step(i, E_list[-1], ui)
+        results.append(res)
         if res.stalled:
             stall_interval = i
             stall_position = float(positions[i] + res.distance)
             break
-        E[i + 1] = res.E1
-        t[i + 1] = t[i] + res.dt
+        E_list.append(res.E1)
+        t_list.append(t_list[-1] + res.dt)
+    done = len(results)
+    E = np.full(n + 1, np.nan)
+    t = np.full(n + 1, np.nan)
+    E[: len(E_list)] = E_list
+    t[: len(t_list)] = t_list
+    wheel = np.zeros(n)
+    battery = np.zeros(n)
+    trq = np.full((n, 2), np.nan)
+    if done:
+        wheel[:done] = [r.wheel for r in results]
+        battery[:done] = [r.battery for r in results]
+        trq[:done] = [r.torque for r in results]
+    cells = tuple(r.cells for r in results) + ((),) * (n - done)
     v = np.sqrt(2.0 * E)
     v_lo = np.fmin(v[:-1], v[1:])
     v_hi = np.fmax(v[:-1], v[1:])
@@ -281,7 +298,7 @@ def run_stepper(stepper: IntervalStepper, u: np.ndarray, e0: float) -> Trajector
         torque_range=trq,
         rpm_range=rpm,
         efficiency=eff,
-        cells=tuple(cells),
+        cells=cells,
         stalled=stall_interval is not None,
         stall_interval=stall_interval,
         stall_position=stall_position,
