@@ -560,8 +560,9 @@ def simulate_batch(
         not checked here (see ``simulate``).
 
     Raises:
-        ValueError: Forces of the wrong shape or non-finite, a negative or non-finite ``e0``,
-            or a vehicle the closed form does not cover.
+        ValueError: Forces of the wrong shape, non-finite or outside the vehicle's force range
+            ``[u_min, u_max]`` (as ``simulate``), a negative or non-finite ``e0``, or a
+            vehicle the closed form does not cover.
     """
     u = np.asarray(forces, dtype=float)
     if u.ndim != 2 or u.shape[1] != route.n:
@@ -572,6 +573,14 @@ def simulate_batch(
     if not np.isfinite(u).all():
         k, i = (int(x) for x in np.argwhere(~np.isfinite(u))[0])
         raise ValueError(f"forces must be finite, got forces[{k}, {i}] = {u[k, i]!r}")
+    tol = 1e-9 * max(vehicle.u_max, vehicle.max_brake_force)  # as simulate
+    outside = (u > vehicle.u_max + tol) | (u < vehicle.u_min - tol)
+    if outside.any():
+        k, i = (int(x) for x in np.argwhere(outside)[0])
+        raise ValueError(
+            f"forces[{k}, {i}] = {u[k, i]!r} N is outside the vehicle's force range "
+            f"[{vehicle.u_min!r}, {vehicle.u_max!r}] N (nothing is clipped silently)"
+        )
     k_prof, n = u.shape
     start = 0.5 * route.v_start**2 if e0 is None else e0
     e_start = np.broadcast_to(np.asarray(start, dtype=float), (k_prof,)).copy()

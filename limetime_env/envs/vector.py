@@ -12,6 +12,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from limetime_env import batch
+from limetime_env.constants import COMFORT_LAMBDA
 from limetime_env.efficiency_map import EfficiencyMap
 from limetime_env.envs import observation, rules
 from limetime_env.envs.course import Course, RouteLike, prepare_course
@@ -130,9 +131,12 @@ class LiMETIMEVectorEnv(VectorEnv):
     ``efficiency_map``, ``reward_weights``, ``lookahead``, ``max_interval_length``. Supported:
     one fixed route (preset, ``ttobench:``, :class:`Route`, JSON path) and vehicles with the
     closed form (no linear resistance ``r1``, no power limit — the thesis vehicle), with or
-    without a map. A route sampler raises ``NotImplementedError`` (routes of different
-    lengths would need padding; use ``vectorization_mode="sync"``); other vehicles raise
-    ``ValueError`` naming the field. Rendering is not offered (``render_mode`` must be None).
+    without a map. A route sampler raises ``NotImplementedError``: routes of different
+    lengths would need padded per-train tables, and the sampler's deadline (a minimum
+    running time, ~30 ms per route) would dominate anyway, so batching would gain nothing over
+    ``vectorization_mode="sync"``. Other vehicles raise ``ValueError`` naming the field.
+    Rendering is not offered (``render_mode`` must be None). Note that ``gym.make_vec``
+    picks this class whenever no ``vectorization_mode`` is given.
 
     >>> import gymnasium as gym
     >>> import limetime_env.envs
@@ -422,7 +426,7 @@ class LiMETIMEVectorEnv(VectorEnv):
 
     def _comfort(self, u: np.ndarray, u_prev: np.ndarray, has_prev: np.ndarray) -> np.ndarray:
         """Comfort cost ``λ |u − u_prev|`` [MJ], 0 without a previous force."""
-        comfort = rules.COMFORT_LAMBDA * np.abs(u - u_prev) / MJ
+        comfort = COMFORT_LAMBDA * np.abs(u - u_prev) / MJ
         return comfort if has_prev.all() else np.where(has_prev != 0.0, comfort, 0.0)
 
     def _lateness(self, done: np.ndarray, t1: np.ndarray) -> np.ndarray:

@@ -276,6 +276,10 @@ def test_rejects_bad_inputs() -> None:
     bad[1, 4] = np.nan
     with pytest.raises(ValueError, match=r"forces\[1, 4\]"):
         batch.simulate_batch(bad, route, THESIS)
+    too_strong = np.zeros((2, route.n))
+    too_strong[1, 3] = 4.5e5
+    with pytest.raises(ValueError, match=r"forces\[1, 3\].*force range"):
+        batch.simulate_batch(too_strong, route, THESIS)
     with pytest.raises(ValueError, match="e0"):
         batch.simulate_batch(np.zeros((3, route.n)), route, THESIS, e0=-1.0)
 
