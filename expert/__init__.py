@@ -1,0 +1,55 @@
+"""MILP experts for energy-optimal train driving, solved with HiGHS (highspy).
+
+Public API::
+
+    from expert import solve, validate
+    plan = solve("thesis-1", formulation="literature")          # thesis §2.1, Table 11
+    plan = solve("thesis-1", efficiency_map="thesis-table9", formulation="limetime")
+    report = validate(plan)                                      # replay in the exact simulator
+    print(report.summary())                                      # "ARRIVES 23.4 s LATE" …
+
+Formulations live in the registry :data:`FORMULATIONS` (:mod:`expert.registry`); a module that
+calls :func:`register_formulation` adds one. ``expert.exact`` is imported here when it exists.
+
+Modules: :mod:`~expert.model` (sparse MILP container, named blocks → HiGHS),
+:mod:`~expert.blocks` (thesis §2.1 constraint blocks), :mod:`~expert.efficiency_blocks`
+(§2.2, literal and compact), :mod:`~expert.formulations` (the recipes), :mod:`~expert.solver`
+(:func:`build`, :func:`solve`, warm start, infeasibility diagnosis), :mod:`~expert.plan`,
+:mod:`~expert.validate`, :mod:`~expert.pwa` (Tables 7/8, least-squares fits),
+:mod:`~expert.cells`, :mod:`~expert.calibrate` (routes 2–6), :mod:`~expert.report` and
+:mod:`~expert.figures` (``limetime reproduce``), :mod:`~expert.cli`.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+from expert import formulations as _formulations  # noqa: F401  (registers the thesis models)
+from expert.errors import InfeasiblePlanError, NoSolutionError
+from expert.plan import Plan
+from expert.pwa import PwaTables, fit_pwa, thesis_pwa
+from expert.registry import FORMULATIONS, register_formulation
+from expert.solver import build, solve
+from expert.validate import Validation, validate
+
+for _name in ("expert.exact",):
+    try:
+        importlib.import_module(_name)
+    except ModuleNotFoundError as _err:
+        if _err.name != _name:
+            raise
+
+__all__ = [
+    "FORMULATIONS",
+    "InfeasiblePlanError",
+    "NoSolutionError",
+    "Plan",
+    "PwaTables",
+    "Validation",
+    "build",
+    "fit_pwa",
+    "register_formulation",
+    "solve",
+    "thesis_pwa",
+    "validate",
+]

@@ -231,9 +231,7 @@ class MilpModel:
         h = highspy.Highs()
         h.setOptionValue("output_flag", False)
         empty_i = np.empty(0, dtype=np.int32)
-        h.addCols(
-            self.n_cols, self.cost, self.lower, self.upper, 0, empty_i, empty_i, np.empty(0)
-        )
+        h.addCols(self.n_cols, self.cost, self.lower, self.upper, 0, empty_i, empty_i, np.empty(0))
         integer = np.concatenate(self._integer) if self._integer else np.zeros(0, dtype=bool)
         int_cols = np.flatnonzero(integer).astype(np.int32)
         if int_cols.size:

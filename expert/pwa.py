@@ -152,7 +152,9 @@ def thesis_pwa() -> PwaTables:
     """Tables 7 (time) and 8 (speed) of the thesis, as printed."""
     return PwaTables(
         name="thesis-tables-7-8",
-        time=PwaFunction(THESIS_BORDERS, (-0.3525e-3, -0.0184e-3, -0.0031e-3), (0.0746, 0.0262, 0.0140)),
+        time=PwaFunction(
+            THESIS_BORDERS, (-0.3525e-3, -0.0184e-3, -0.0031e-3), (0.0746, 0.0262, 0.0140)
+        ),
         speed=PwaFunction(THESIS_BORDERS, (0.1084, 0.0351, 0.0197), (1.306, 11.944, 24.259)),
     )
 
@@ -217,10 +219,15 @@ def fit_pwa(
                 f"{n_regions} regions need {n_regions - 1} inner borders, got {len(inner)}"
             )
     full = (0.0, *inner, float(e_max))
-    if not all(b1 > b0 for b0, b1 in zip(full[:-1], full[1:])):
+    if not all(b1 > b0 for b0, b1 in zip(full[:-1], full[1:], strict=True)):
         raise ValueError(f"PWA borders must increase inside (0, {e_max}), got {inner!r}")
-    fits_f = [_fit_region(time_function, lo, hi, step) for lo, hi in zip(full[:-1], full[1:])]
-    fits_g = [_fit_region(speed_function, lo, hi, step) for lo, hi in zip(full[:-1], full[1:])]
+    fits_f = [
+        _fit_region(time_function, lo, hi, step) for lo, hi in zip(full[:-1], full[1:], strict=True)
+    ]
+    fits_g = [
+        _fit_region(speed_function, lo, hi, step)
+        for lo, hi in zip(full[:-1], full[1:], strict=True)
+    ]
     return PwaTables(
         name=f"lsq-{n_regions}",
         time=PwaFunction(full, tuple(a for a, _ in fits_f), tuple(b for _, b in fits_f)),

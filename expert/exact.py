@@ -1,0 +1,438 @@
+"""``formulation="exact"``: plans that are optimal and on time under the true dynamics.
+
+What it solves (SPEC §3–§5). Variables are the node energies ``E_j``; the force of interval i is
+the affine function of ``(E_i, E_{i+1})`` given by the exact recursion, so the dynamics are
+exact, and the interval time is the **exact** convex ``T_i(E_i, E_{i+1})``, imposed through
+tangent cuts generated in a loop until the simulator's arrival meets the deadline within
+:data:`~expert.exact_cuts.ARRIVAL_TOL` (0.05 s)::
+
+    min   Σ_i battery_i(u_i) + λ Σ_i |u_{i+1} − u_i|
+    s.t.  u_i = k_i (E_{i+1} − a_i E_i) + c0_i                       (exact recursion)
+          t_i ≥ g0 E_i + g1 E_{i+1} + c   for every tangent of T_i      (exact time, cuts)
+          Σ_i t_i ≤ T_max  (deadline "max"; "equal" adds an inner restriction when early)
+          0 ≤ E_j ≤ V_j²/2, E_0, E_N fixed; u_min ≤ u_i ≤ u_max; power tangents (general)
+
+Battery energy: without a map ``Σ Δs_i (u⁺_i/η_t − η_r u^r_i)`` (linear, no binaries); with a map
+one binary per interval and box of equal efficiency, the RPM bounds as kinetic-energy bounds on
+the interval's mid energy ``(E_i + E_{i+1})/2`` (:func:`~expert.exact_model.add_efficiency_cells`;
+E is monotone within an interval). An interval whose exact trajectory crosses an RPM column
+edge is then charged one column's efficiency: the plan states the model–simulator discrepancy
+and :func:`solve_thesis_type` cuts such intervals at the crossing points (``Route`` pieces) and
+re-solves, warm, while it exceeds :data:`MAP_DISCREPANCY` of the route energy. The MILP cut loop
+works with bounds (:mod:`expert.exact_mip`): the MILP with the cuts so far is a lower bound, the
+plan with its cells fixed and the cut loop run to the simulator's arrival an upper bound.
+
+General vehicles (Davis ``r1 ≠ 0``, power limits, curves, tunnels) go through the sequential
+linearisation of :mod:`expert.exact_general`. The thesis vehicle is solved directly.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from expert.cells import cell_table
+from expert.exact_cells import merge_cells
+from expert.exact_cuts import (
+    ARRIVAL_TOL,
+    InfeasibleError,
+    cut_at,
+    initial_cuts,
+    run_cut_loop,
+)
+from expert.exact_mip import run_map_loop
+from expert.exact_model import ExactData, ExactLP, ExactSolution
+from limetime_env import EfficiencyMap, Route, Vehicle
+from limetime_env.physics import interval_coefficients
+from limetime_env.simulator import IntervalStepper, Trajectory, run_stepper
+
+MAP_DISCREPANCY = 0.005
+"""Largest allowed |model − simulator| battery energy, as a share of the route energy."""
+
+EXACT_OPTION_NAMES = ("arrival_tol", "max_interval_length")
+"""Options of the exact formulation on top of the common solve options."""
+
+
+@dataclass
+class ExactResult:
+    """A solved exact plan and its replay.
+
+    Attributes:
+        route: The route actually solved (possibly split into finer intervals).
+        solution: The model solution (node energies, forces, time variables).
+        trajectory: The simulator's replay of the forces (the referee).
+        model_energy: Battery energy the model counts [J].
+        solve_seconds: Wall time of the whole solve [s].
+        rounds: Model solves (cut rounds, over all phases).
+        n_cuts: Tangent cuts in the final model.
+        model_size: ``(variables, binaries, constraints)`` of the final model.
+        notes: Free-form facts (phases, discrepancy, splits, SLP iterations).
+        data: The linear model's data of the final solve (for general vehicles the final
+            surrogate: what :class:`expert.policy.ExpertPolicy` re-solves with).
+    """
+
+    route: Route
+    solution: ExactSolution
+    trajectory: Trajectory
+    model_energy: float
+    solve_seconds: float
+    rounds: int
+    n_cuts: int
+    model_size: tuple[int, int, int]
+    notes: dict[str, Any] = field(default_factory=dict)
+    data: ExactData | None = None
+
+    @property
+    def energy(self) -> float:
+        """Battery energy by the simulator [J]."""
+        return self.trajectory.total_battery_energy
+
+    @property
+    def discrepancy(self) -> float:
+        """``|model − simulator|`` battery energy relative to the simulator's [-]."""
+        sim = self.energy
+        return abs(self.model_energy - sim) / max(abs(sim), 1.0)
+
+
+def exact_data(
+    route: Route,
+    vehicle: Vehicle,
+    *,
+    comfort: float,
+    deadline: str,
+    e_start: float | None = None,
+) -> ExactData:
+    """The linear-model data of a thesis-type vehicle (exact) or the first linearisation of a
+    general vehicle (``r1 v`` at the mean speed, see :mod:`expert.exact_general`)."""
+    co = interval_coefficients(route, vehicle)
+    c2 = np.asarray(co.c2, dtype=float)
+    c0 = np.asarray(co.c0, dtype=float)
+    if co.c1 != 0.0:
+        v_bar = max(route.length / route.trip_time, 1.0)
+        c0 = c0 + 0.5 * co.c1 * v_bar
+        c2 = c2 + co.c1 / (2.0 * v_bar)
+    v_up = np.minimum(np.asarray(route.node_speed_limits), vehicle.max_speed)
+    n = route.n
+    return ExactData(
+        lengths=np.asarray(route.lengths, dtype=float),
+        eta=-2.0 * c2 / co.m_rho,
+        c0=c0,
+        m_rho=co.m_rho,
+        e_upper=0.5 * v_up * v_up,
+        e_start=0.5 * route.v_start**2 if e_start is None else e_start,
+        e_end=0.5 * route.v_end**2,
+        traction_max=np.full(n, vehicle.max_traction_force),
+        regen_max=np.full(n, vehicle.max_regen_force),
+        friction_max=vehicle.max_friction_brake_force,
+        traction_factor=1.0 / vehicle.traction_efficiency,
+        regen_factor=vehicle.regen_efficiency,
+        comfort=comfort,
+        trip_time=route.trip_time,
+        deadline=deadline,
+        traction_power=vehicle.max_traction_power,
+        regen_power=vehicle.max_regen_power,
+    )
+
+
+def is_closed_form(vehicle: Vehicle) -> bool:
+    """Whether the linear model is exact for this vehicle (no ``r1``, no power envelope)."""
+    return vehicle.r1 == 0.0 and not vehicle.has_power_limit
+
+
+def build_lp(
+    route: Route,
+    vehicle: Vehicle,
+    efficiency_map: EfficiencyMap | None,
+    data: ExactData,
+    *,
+    threads: int | None = None,
+    time_limit: float | None = None,
+    mip_rel_gap: float = 1e-4,
+) -> ExactLP:
+    """The live model with its initial cuts."""
+    cells = None
+    if efficiency_map is not None:
+        if vehicle.has_power_limit:
+            raise ValueError(
+                "formulation 'exact' with an efficiency map needs a vehicle without power "
+                f"envelope; vehicle {vehicle.name!r} has one (use constant efficiencies)"
+            )
+        rpm_top = vehicle.rpm_per_speed * math.sqrt(2.0 * float(np.max(data.e_upper)))
+        cells = merge_cells(
+            cell_table(efficiency_map, vehicle, rpm_top),
+            vehicle.torque_per_force,
+            vehicle.rpm_per_speed,
+            traction_max=vehicle.max_traction_force,
+            regen_max=vehicle.max_regen_force,
+            e_top=float(np.max(data.e_upper)),
+        )
+    lp = ExactLP(
+        data,
+        cells,
+        threads=threads,
+        time_limit=time_limit,
+        mip_rel_gap=mip_rel_gap,
+        name=f"exact-{route.name}",
+    )
+    lp.add_exact_time_cuts(initial_cuts(data))
+    return lp
+
+
+def minimum_running_time(
+    route: Route, vehicle: Vehicle, *, e_start: float | None = None, tol: float = 1e-3
+) -> float:
+    """Minimum exact running time [s] of a thesis-type vehicle (the cut loop on ``Σ t_i``).
+
+    Returns the exact time of the model's fastest plan (an upper bound within ``tol`` of the
+    cut model's lower bound); ``inf`` when the boundary speeds contradict the limits.
+    """
+    data = exact_data(route, vehicle, comfort=0.0, deadline="max", e_start=e_start)
+    lp = build_lp(route, vehicle, None, data)
+    lp.use_time_objective(True)
+    for _ in range(400):
+        sol = lp.solve()
+        if sol.status != "Optimal":
+            return math.inf
+        exact = float(np.sum(data.times(sol.E)))
+        if exact - float(np.sum(sol.t)) <= tol:
+            return exact
+        from expert.exact_cuts import violated_cuts
+
+        lp.add_exact_time_cuts(violated_cuts(data, sol))
+    return exact
+
+
+def infeasible_deadline_error(
+    route: Route, vehicle: Vehicle, e_start: float | None = None
+) -> InfeasibleError:
+    """The error for people: the deadline and the minimum running time."""
+    try:
+        t_min = _min_time(route, vehicle, e_start)
+    except Exception:  # noqa: BLE001 - diagnostics must not hide the original problem
+        t_min = math.nan
+    if not math.isfinite(t_min):
+        return InfeasibleError(
+            f"route {route.name!r}: no plan reaches v_end = {route.v_end:g} m/s within the "
+            "speed and force limits at any trip time; check the boundary speeds and limits"
+        )
+    if t_min <= route.trip_time:
+        return InfeasibleError(
+            f"route {route.name!r}: no exact plan found although the minimum running time "
+            f"{t_min:.1f} s is below the deadline {route.trip_time:g} s; the conflict is with "
+            "deadline='equal' (arriving exactly on time) or the map's cell bounds; try "
+            "deadline='max' or finer intervals (max_interval_length)"
+        )
+    return InfeasibleError(
+        f"deadline {route.trip_time:g} s is below the minimum running time {t_min:.1f} s of "
+        f"route {route.name!r} with vehicle {vehicle.name!r}; pass a trip time of at least "
+        f"{math.ceil(t_min * 10) / 10:.1f} s"
+    )
+
+
+def _min_time(route: Route, vehicle: Vehicle, e_start: float | None) -> float:
+    if is_closed_form(vehicle):
+        return minimum_running_time(route, vehicle, e_start=e_start)
+    try:
+        from limetime_env.min_time import minimum_running_time as env_min_time
+
+        return float(env_min_time(route, vehicle))
+    except ImportError:
+        return minimum_running_time(
+            route, vehicle.replace(r1=0.0, max_traction_power=None, max_regen_power=None)
+        )
+
+
+def referee(stepper: IntervalStepper, e0: float) -> Any:
+    """``solution -> exact arrival [s]`` by the simulator's own stepper."""
+
+    def arrival(sol: ExactSolution) -> float:
+        traj = run_stepper(stepper, np.asarray(sol.u, dtype=float), e0)
+        return traj.arrival_time if not traj.stalled else math.inf
+
+    return arrival
+
+
+def solve_closed_form(
+    route: Route,
+    vehicle: Vehicle,
+    efficiency_map: EfficiencyMap | None = None,
+    *,
+    comfort: float = 500.0,
+    deadline: str = "max",
+    arrival_tol: float = ARRIVAL_TOL,
+    threads: int | None = None,
+    time_limit: float | None = None,
+    mip_rel_gap: float = 1e-4,
+    max_rounds: int = 400,
+    warm_E: np.ndarray | None = None,
+    warm_u: np.ndarray | None = None,
+) -> ExactResult:
+    """The exact plan of a thesis-type vehicle on ``route`` as given (no splitting).
+
+    ``warm_E``, ``warm_u``: node energies and forces of a nearby plan (e.g. the previous
+    refinement's); tangent cuts there are added from the start and, with a map, its cells
+    start the first MILP.
+
+    Raises:
+        InfeasibleError: The deadline is below the minimum running time (stated).
+    """
+    t0 = time.perf_counter()
+    data = exact_data(route, vehicle, comfort=comfort, deadline=deadline)
+    lp = build_lp(
+        route,
+        vehicle,
+        efficiency_map,
+        data,
+        threads=threads,
+        time_limit=time_limit,
+        mip_rel_gap=mip_rel_gap,
+    )
+    if warm_E is not None and np.all(np.isfinite(warm_E)):
+        n = route.n
+        lp.add_exact_time_cuts(
+            [
+                cut_at(data, i, float(warm_E[i]), float(warm_E[i + 1]), (i == 0, i == n - 1))
+                for i in range(n)
+            ]
+        )
+    stepper = IntervalStepper(route, vehicle, efficiency_map)
+    judge = referee(stepper, data.e_start)
+
+    def fail(status: str) -> Exception:
+        if status == "Infeasible":
+            return infeasible_deadline_error(route, vehicle)
+        return InfeasibleError(f"exact model of route {route.name!r}: HiGHS status {status!r}")
+
+    rounds = 0
+    notes: dict[str, Any] = {}
+    if efficiency_map is not None:
+        warm = None
+        if warm_E is not None and warm_u is not None:
+            warm = ExactSolution(
+                "warm",
+                np.asarray(warm_E),
+                np.asarray(warm_u),
+                np.zeros(route.n),
+                math.nan,
+                math.nan,
+                None,
+                0.0,
+            )
+        loop, map_notes = run_map_loop(
+            lp, judge, tol=arrival_tol, max_rounds=max_rounds, on_infeasible=fail, warm=warm
+        )
+        notes.update(map_notes)
+    else:
+        loop = run_cut_loop(lp, judge, tol=arrival_tol, max_rounds=max_rounds, on_infeasible=fail)
+    rounds += loop.rounds
+    sol = loop.solution
+    traj = run_stepper(stepper, np.asarray(sol.u, dtype=float), data.e_start)
+    model_energy = sol.objective - sol.comfort
+    h = lp.h
+    n_bin = int(lp.var["cell"].size) if "cell" in lp.var else 0
+    result = ExactResult(
+        route=route,
+        solution=sol,
+        trajectory=traj,
+        model_energy=model_energy,
+        solve_seconds=time.perf_counter() - t0,
+        rounds=rounds,
+        n_cuts=len(lp.cuts),
+        model_size=(h.getNumCol(), n_bin, h.getNumRow()),
+        notes=notes,
+        data=data,
+    )
+    notes["energy_discrepancy"] = result.discrepancy
+    return result
+
+
+def split_intervals(route: Route, which: list[int], parts: int = 2) -> Route:
+    """``route`` with the listed intervals cut into ``parts`` equal control intervals."""
+    chosen = set(which)
+    segs = []
+    for i, seg in enumerate(route.segments):
+        if i in chosen:
+            segs.extend([seg.__class__(**{**seg.__dict__, "length": seg.length / parts})] * parts)
+        else:
+            segs.append(seg)
+    return route.replace(segments=tuple(segs))
+
+
+def split_at_crossings(route: Route, traj: Trajectory, min_share: float = 0.05) -> Route:
+    """``route`` with every interval that crosses an RPM column edge cut at the crossing
+    points of the trajectory ``traj`` (pieces shorter than ``min_share`` of the interval are
+    merged into their neighbour), so that each piece lies in one column for that plan."""
+    segs = []
+    for i, seg in enumerate(route.segments):
+        pieces = [m for _, _, m in traj.cells[i]] if i < len(traj.cells) else []
+        if len({c[1] for c in traj.cells[i]}) <= 1:
+            segs.append(seg)
+            continue
+        lengths: list[float] = []
+        for m in pieces:
+            if lengths and (m < min_share * seg.length or lengths[-1] < min_share * seg.length):
+                lengths[-1] += m
+            else:
+                lengths.append(m)
+        scale = seg.length / sum(lengths)
+        segs.extend(replace(seg, length=m * scale) for m in lengths)
+    return route.replace(segments=tuple(segs))
+
+
+def expand_forces(route: Route, refined: Route, forces: np.ndarray) -> np.ndarray:
+    """Forces of ``route`` repeated on the pieces of ``refined`` (same node positions plus
+    new ones)."""
+    parent = np.searchsorted(route.positions, refined.positions[:-1], side="right") - 1
+    return np.asarray(forces)[np.clip(parent, 0, route.n - 1)]
+
+
+def crossing_intervals(traj: Trajectory) -> list[int]:
+    """Intervals whose exact trajectory passes more than one map column."""
+    return [i for i, cells in enumerate(traj.cells) if len({c[1] for c in cells}) > 1]
+
+
+def solve_thesis_type(
+    route: Route,
+    vehicle: Vehicle,
+    efficiency_map: EfficiencyMap | None = None,
+    *,
+    max_refinements: int = 3,
+    max_interval_length: float | None = None,
+    **options: Any,
+) -> ExactResult:
+    """:func:`solve_closed_form`, then, with a map, split the intervals that cross an RPM
+    column edge until the model–simulator energy discrepancy is below :data:`MAP_DISCREPANCY`
+    of the route energy (at most ``max_refinements`` times; the notes say how it ended)."""
+    t0 = time.perf_counter()
+    if max_interval_length is not None:
+        route = route.split(max_interval_length)
+    result = solve_closed_form(route, vehicle, efficiency_map, **options)
+    history = [(route.n, result.discrepancy)]
+    while (
+        efficiency_map is not None
+        and result.discrepancy > MAP_DISCREPANCY
+        and len(history) <= max_refinements
+    ):
+        if not crossing_intervals(result.trajectory):
+            break
+        refined = split_at_crossings(route, result.trajectory)
+        warm_u = expand_forces(route, refined, result.solution.u)
+        warm = run_stepper(
+            IntervalStepper(refined, vehicle, efficiency_map), warm_u, 0.5 * route.v_start**2
+        ).E
+        route = refined
+        result = solve_closed_form(
+            route, vehicle, efficiency_map, warm_E=warm, warm_u=warm_u, **options
+        )
+        history.append((route.n, result.discrepancy))
+    result.notes["refinements"] = [{"intervals": n, "energy_discrepancy": d} for n, d in history]
+    result.solve_seconds = time.perf_counter() - t0
+    return result
+
+
+# Registration of formulation "exact" (expert/__init__.py imports this module).
+from expert import exact_plan as _exact_plan  # noqa: E402, F401

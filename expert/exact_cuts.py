@@ -1,0 +1,152 @@
+"""Tangent-cut generation and the cut loop of the exact formulation.
+
+Kelley's cutting-plane method on the convex interval times (:mod:`expert.exact_time`): solve the
+model with the cuts known so far (a relaxation: every cut is a lower bound of ``T_i``), evaluate
+the exact ``T_i`` at the solution, add the tangent where the model's ``t_i`` is below it, and
+re-solve warm. The loop stops when the **simulator's** arrival time (the referee, not the model)
+meets the deadline within the tolerance.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from expert.exact_model import ExactData, ExactLP, ExactSolution
+from expert.exact_time import Cut, tangent_cut
+
+ARRIVAL_TOL = 0.05
+"""Exact arrival must meet the deadline within this many seconds (issue 5)."""
+
+CUT_TOL = 1e-7
+"""A cut is added where the exact time exceeds the model's ``t_i`` by more than this [s]."""
+
+MAX_CUT_ROUNDS = 400
+"""Safety limit on cut rounds of one loop."""
+
+GRID = (0.35, 0.55, 0.75, 0.9, 1.0, 1.1, 1.25, 1.45, 1.75)
+"""Initial cut speeds as multiples of the route's mean speed."""
+
+
+class InfeasibleError(ValueError):
+    """The exact model has no solution (deadline below the minimum running time, or limits
+    that contradict the boundary speeds)."""
+
+
+def floor_energy(data: ExactData) -> float:
+    """Smallest free-node energy at which a cut is placed [J/kg]: a free node at exactly 0
+    (the gradient diverges there) is lifted to this value, 1e-6 of the mean-speed energy."""
+    v_mean = float(np.sum(data.lengths)) / data.trip_time
+    return 1e-6 * 0.5 * v_mean**2
+
+
+def cut_at(data: ExactData, i: int, E0: float, E1: float, fixed: tuple[bool, bool]) -> Cut:
+    """The tangent of ``T_i`` at ``(E0, E1)``: the 1-D standstill tangent at a node fixed to
+    0, free nodes lifted to at least :func:`floor_energy`."""
+    floor = floor_energy(data)
+    E0 = max(E0, 0.0) if fixed[0] else max(E0, floor)
+    E1 = max(E1, 0.0) if fixed[1] else max(E1, floor)
+    return tangent_cut(data.shapes[i], i, E0, E1)
+
+
+def initial_cuts(data: ExactData) -> list[Cut]:
+    """Cuts at constant speeds ``v = k·v_mean`` (:data:`GRID`) in every interval, within the
+    speed limits; 1-D tangents next to a standstill end."""
+    n = data.n
+    v_mean = float(np.sum(data.lengths)) / data.trip_time
+    v_up = np.sqrt(2.0 * np.asarray(data.e_upper))
+    cuts = []
+    for i in range(n):
+        fixed = (i == 0, i == n - 1)
+        top = min(v_up[i], v_up[i + 1])
+        speeds = sorted({min(k * v_mean, top) for k in GRID} | {top})
+        for v in speeds:
+            E = 0.5 * v * v
+            E0 = data.e_start if i == 0 else E
+            E1 = data.e_end if i == n - 1 else E
+            if E0 <= 0.0 and E1 <= 0.0:
+                E1 = E
+            cuts.append(cut_at(data, i, E0, E1, fixed))
+    return cuts
+
+
+def violated_cuts(data: ExactData, sol: ExactSolution, tol: float = CUT_TOL) -> list[Cut]:
+    """Tangents at the solution for every interval whose exact time exceeds ``t_i``."""
+    n = data.n
+    times = data.times(sol.E) - np.asarray(data.time_offset)
+    cuts = []
+    for i in range(n):
+        if times[i] > sol.t[i] + tol:
+            cuts.append(cut_at(data, i, float(sol.E[i]), float(sol.E[i + 1]), (i == 0, i == n - 1)))
+    return cuts
+
+
+@dataclass
+class LoopResult:
+    """Outcome of a cut loop.
+
+    Attributes:
+        solution: The last model solution.
+        arrival: Exact arrival of that solution by the referee [s].
+        rounds: Number of solves.
+        seconds: Wall time [s].
+    """
+
+    solution: ExactSolution
+    arrival: float
+    rounds: int
+    seconds: float
+
+
+def run_cut_loop(
+    lp: ExactLP,
+    referee: Callable[[ExactSolution], float],
+    *,
+    tol: float = ARRIVAL_TOL,
+    max_rounds: int = MAX_CUT_ROUNDS,
+    on_infeasible: Callable[[str], Exception] | None = None,
+) -> LoopResult:
+    """Solve, cut, re-solve until ``referee(solution)`` (exact arrival) meets the deadline.
+
+    ``deadline="max"``: arrival ≤ T + tol. ``"equal"``: also arrival ≥ T − tol; when the
+    ``max`` solution arrives early, the inner restriction :meth:`ExactLP.set_arrival_floor`
+    (tangents at the current point) is added and updated each round.
+    """
+    data = lp.data
+    t0 = time.perf_counter()
+    rounds = 0
+    floor_on = False
+    while True:
+        rounds += 1
+        sol = lp.solve()
+        if sol.status not in ("Optimal", "Time limit reached"):
+            err = on_infeasible(sol.status) if on_infeasible else None
+            raise err or InfeasibleError(f"exact model: HiGHS status {sol.status!r}")
+        new = violated_cuts(data, sol)
+        model_arrival = float(np.sum(data.times(sol.E)))
+        T = data.trip_time
+        arrival = model_arrival
+        late = model_arrival > T + tol
+        if not late:
+            arrival = referee(sol)
+            late = not math.isfinite(arrival) or arrival > T + tol
+        early = data.deadline == "equal" and not late and arrival < T - tol
+        done = not late and not early
+        if done or rounds >= max_rounds or sol.status == "Time limit reached":
+            return LoopResult(sol, arrival, rounds, time.perf_counter() - t0)
+        if early or floor_on:
+            floor_on = True
+            lp.set_arrival_floor(
+                [
+                    cut_at(data, i, float(sol.E[i]), float(sol.E[i + 1]), (i == 0, i == data.n - 1))
+                    for i in range(data.n)
+                ]
+            )
+        if not new and not early:
+            # Model and referee disagree (general vehicles): the caller corrects the model.
+            return LoopResult(sol, arrival, rounds, time.perf_counter() - t0)
+        lp.add_exact_time_cuts(new)

@@ -1,0 +1,112 @@
+"""The cut loop with efficiency-map binaries: bounds from the MILP, plans from fixed cells.
+
+Re-solving the MILP after every cut round is slow, so the loop works with two bounds:
+
+1. cut loop on the LP relaxation (cheap cuts near the optimum);
+2. MILP with those cuts, started from the cells of the relaxed point (a feasible incumbent):
+   its objective is a **lower bound** of the exact optimum (every cut is a lower bound of the
+   exact time, so the cut model is a relaxation);
+3. cells fixed to the MILP's choice, cut loop on the remaining LP until the simulator's
+   arrival meets the deadline: a plan, i.e. an **upper bound**;
+4. stop when ``(upper − lower)/|upper| ≤ gap``; otherwise the cuts of step 3 stay in the
+   model and the MILP is re-solved from the fixed plan's cells (an incumbent again).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from expert.exact_cuts import LoopResult, run_cut_loop
+from expert.exact_model import ExactLP, ExactSolution
+
+MAP_GAP = 1e-3
+"""Relative gap between the MILP bound and the plan at which the map loop stops."""
+
+MAX_MILP_SOLVES = 4
+"""Safety limit on MILP solves."""
+
+
+def cells_of_point(lp: ExactLP, sol: ExactSolution) -> np.ndarray:
+    """A 0/1 cell choice ``(N, K)`` consistent with ``(u, E)`` of a (relaxed) solution: per
+    interval the cheapest box that contains its force and mid energy."""
+    boxes = lp.cells
+    assert boxes is not None
+    mid = 0.5 * (sol.E[:-1] + sol.E[1:])
+    z = np.zeros((lp.data.n, boxes.size))
+    for i in range(lp.data.n):
+        ue = max(float(sol.u[i]), -float(lp.data.regen_max[i]))
+        inside = (
+            (boxes.f_lo - 1e-6 <= ue)
+            & (ue <= boxes.f_hi + 1e-6)
+            & (boxes.e_lo - 1e-9 <= mid[i])
+            & (mid[i] <= boxes.e_hi + 1e-9)
+        )
+        ks = np.flatnonzero(inside)
+        if ks.size == 0:  # force on a margin: nearest box by force, then energy
+            dist = np.abs(np.clip(ue, boxes.f_lo, boxes.f_hi) - ue) + np.abs(
+                np.clip(mid[i], boxes.e_lo, boxes.e_hi) - mid[i]
+            )
+            ks = np.array([int(np.argmin(dist))])
+        z[i, ks[np.argmin(boxes.factor[ks] * np.sign(ue))]] = 1.0
+    return z
+
+
+def run_map_loop(
+    lp: ExactLP,
+    referee: Callable[[ExactSolution], float],
+    *,
+    tol: float,
+    max_rounds: int,
+    on_infeasible: Callable[[str], Exception],
+    gap: float = MAP_GAP,
+    warm: ExactSolution | None = None,
+) -> tuple[LoopResult, dict[str, Any]]:
+    """Steps 1–4 of the module docstring; returns the plan's loop result and notes.
+
+    ``warm``: forces and node energies of a nearby plan (the previous refinement); its cells
+    start the first MILP instead of those of the relaxed point.
+    """
+    cols = lp.var["cell"].ravel().astype(np.int32)
+    lp.relax_integrality(True)
+    relaxed = run_cut_loop(lp, referee, tol=tol, max_rounds=max_rounds, on_infeasible=on_infeasible)
+    rounds = relaxed.rounds
+    start = cells_of_point(lp, relaxed.solution if warm is None else warm)
+    lp.set_arrival_floor(None)  # the relaxation's "equal" restriction is not the MILP's
+    lp.relax_integrality(False)
+    notes: dict[str, Any] = {"lp_relaxation_rounds": relaxed.rounds, "milp_solves": 0}
+    best: LoopResult | None = None
+    lower = -np.inf
+    for _ in range(MAX_MILP_SOLVES):
+        lp.h.setSolution(cols.size, cols, start.ravel())
+        mip = lp.solve()
+        notes["milp_solves"] += 1
+        rounds += 1
+        if mip.status not in ("Optimal", "Time limit reached"):
+            raise on_infeasible(mip.status)
+        lower = max(lower, mip.objective)
+        notes["milp_gap"] = mip.mip_gap
+        chosen = np.zeros_like(start)
+        chosen[
+            np.arange(lp.data.n),
+            np.asarray(lp.h.getSolution().col_value)[lp.var["cell"]].argmax(axis=1),
+        ] = 1.0
+        lp.h.changeColsBounds(cols.size, cols, chosen.ravel(), chosen.ravel())
+        plan = run_cut_loop(
+            lp, referee, tol=tol, max_rounds=max_rounds, on_infeasible=on_infeasible
+        )
+        lp.h.changeColsBounds(cols.size, cols, np.zeros(cols.size), np.ones(cols.size))
+        rounds += plan.rounds
+        if best is None or plan.solution.objective < best.solution.objective:
+            best = plan
+        start = chosen
+        upper = best.solution.objective
+        if (upper - lower) <= gap * abs(upper) or mip.status == "Time limit reached":
+            break
+    assert best is not None
+    notes["lower_bound_J"] = lower
+    notes["bound_gap"] = (best.solution.objective - lower) / max(abs(best.solution.objective), 1)
+    best.rounds = rounds
+    return best, notes

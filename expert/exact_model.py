@@ -1,0 +1,530 @@
+"""The exact-time model as a HiGHS LP/MILP built from named blocks (SPEC §3, §5).
+
+Index conventions: intervals ``i = 0 … N−1`` (force ``u_i``, time ``t_i``), nodes ``j = 0 … N``
+(kinetic energy per unit mass ``E_j``). Forces are in kN and energies in MJ inside the model
+(better scaling); :meth:`ExactLP.solution` converts back to SI.
+
+Recipe (:class:`ExactLP`): variables (:func:`add_exact_variables`), the exact force recursion
+(:func:`add_force_recursion`), traction/braking split or efficiency cells
+(:func:`add_force_split`, :func:`add_efficiency_cells`), the deadline (:func:`add_deadline`),
+comfort (:func:`add_comfort_terms`), objective (:func:`add_energy_objective`); tangent cuts of
+the exact interval time (:meth:`ExactLP.add_exact_time_cuts`) and power-envelope tangents
+(:meth:`ExactLP.set_power_tangents`) are added to the live HiGHS model, so re-solves are warm.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import highspy
+import numpy as np
+
+from expert.exact_cells import MergedCells
+from expert.exact_time import Cut, IntervalShape
+from expert.model import INF, MilpModel
+
+KN = 1e3
+"""Model force unit [N]."""
+
+MJ = 1e6
+"""Model energy unit [J]."""
+
+
+@dataclass
+class ExactData:
+    """Per-interval data of one exact model (all SI).
+
+    Attributes:
+        lengths: Interval lengths ``Δs_i`` [m].
+        eta: ``η_i = −2 c2_i/(mρ)`` [1/m] of the linear dynamics (exact for the thesis vehicle,
+            a local linearisation for general vehicles).
+        c0: Constant resistance ``c0_i`` [N] of the linear dynamics (effective for general
+            vehicles: it absorbs the linearised ``r1 v`` term and the defect correction).
+        m_rho: Inertial mass ``mρ`` [kg].
+        e_upper: Upper bound of ``E_j`` (speed limits, ``V_max``) [J/kg], (N+1,).
+        e_start: ``E_0`` [J/kg].
+        e_end: ``E_N`` [J/kg].
+        traction_max: Traction force limit per interval [N].
+        regen_max: Electric braking force limit per interval [N] (positive).
+        friction_max: Friction braking force limit [N] (positive).
+        traction_factor: Battery per wheel energy in traction without a map (``1/η_t``).
+        regen_factor: Battery per wheel energy when braking electrically (``η_r``).
+        comfort: ``λ`` [J/N].
+        trip_time: Deadline ``T_max`` [s].
+        deadline: ``"equal"`` or ``"max"``.
+        time_offset: Per-interval time added to the linear model's exact time [s] (the defect
+            correction of general vehicles; 0 for the thesis vehicle).
+        traction_power: Traction power limit [W] or ``None``.
+        regen_power: Regenerative power limit [W] or ``None``.
+    """
+
+    lengths: np.ndarray
+    eta: np.ndarray
+    c0: np.ndarray
+    m_rho: float
+    e_upper: np.ndarray
+    e_start: float
+    e_end: float
+    traction_max: np.ndarray
+    regen_max: np.ndarray
+    friction_max: float
+    traction_factor: float
+    regen_factor: float
+    comfort: float
+    trip_time: float
+    deadline: str = "max"
+    time_offset: np.ndarray | None = None
+    traction_power: float | None = None
+    regen_power: float | None = None
+    shapes: list[IntervalShape] = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.shapes = [
+            IntervalShape(float(L), float(e)) for L, e in zip(self.lengths, self.eta, strict=True)
+        ]
+        if self.time_offset is None:
+            self.time_offset = np.zeros(len(self.lengths))
+
+    @property
+    def n(self) -> int:
+        """Number of intervals N."""
+        return len(self.lengths)
+
+    @property
+    def recursion(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(a_i, k_i)`` of the exact recursion ``u_i = k_i (E_{i+1} − a_i E_i) + c0_i``:
+        ``a_i = e^{η_i Δs_i}``, ``k_i = mρ/φ_i`` [N/(J/kg)]."""
+        a = np.array([s.decay for s in self.shapes])
+        k = np.array([self.m_rho / s.phi for s in self.shapes])
+        return a, k
+
+    def forces(self, E: np.ndarray) -> np.ndarray:
+        """Force [N] per interval that joins the node energies ``E`` exactly."""
+        a, k = self.recursion
+        return k * (E[1:] - a * E[:-1]) + self.c0
+
+    def times(self, E: np.ndarray) -> np.ndarray:
+        """Exact interval times [s] of the linear model at the node energies ``E``."""
+        return np.array(
+            [s.time(float(E[i]), float(E[i + 1])) for i, s in enumerate(self.shapes)]
+        ) + np.asarray(self.time_offset)
+
+
+# ---------------------------------------------------------------------------- blocks
+def add_exact_variables(model: MilpModel, data: ExactData) -> None:
+    """Node energies, force (kN) and interval times.
+
+    ``0 ≤ E_j ≤ V_j²/2`` with ``V_j`` the node speed limit (both nodes of a segment: as E is
+    monotone within an interval, the limit then holds at every point), ``E_0``, ``E_N`` fixed;
+    ``−(F_regen + F_friction) ≤ u_i ≤ F_traction``; ``t_i ≥ 0``.
+    """
+    n = data.n
+    lo, hi = np.zeros(n + 1), np.asarray(data.e_upper, dtype=float).copy()
+    lo[0] = hi[0] = data.e_start
+    lo[-1] = hi[-1] = data.e_end
+    model.add_variables("E", n + 1, lb=lo, ub=hi)
+    model.add_variables(
+        "u", n, lb=-(data.regen_max + data.friction_max) / KN, ub=data.traction_max / KN
+    )
+    model.add_variables("t", n, lb=0.0)
+
+
+def add_force_recursion(model: MilpModel, data: ExactData) -> None:
+    """The force that joins two node energies exactly (SPEC §3 solved for u).
+
+    ``u_i − k_i (E_{i+1} − a_i E_i) = c0_i`` with ``a_i = e^{η_i Δs_i}``, ``k_i = mρ/φ_i``
+    (in kN).
+    """
+    a, k = data.recursion
+    E, u = model.variables["E"], model.variables["u"]
+    rhs = np.asarray(data.c0) / KN
+    model.add_constraints(
+        "force_recursion", [(u, 1.0), (E[1:], -k / KN), (E[:-1], k * a / KN)], lo=rhs, hi=rhs
+    )
+
+
+def add_force_split(model: MilpModel, data: ExactData) -> None:
+    """Traction and braking parts without a map (convex, no binaries).
+
+    ``u_i = u⁺_i − u^r_i − u^f_i`` with ``0 ≤ u⁺ ≤ F_traction``, ``0 ≤ u^r ≤ F_regen``
+    (electric braking), ``0 ≤ u^f ≤ F_friction``; battery energy ``Σ Δs_i (u⁺_i/η_t −
+    η_r u^r_i)``. As ``η_r ≤ 1 ≤ 1/η_t`` no optimum uses two parts at once for profit.
+    """
+    n = data.n
+    u = model.variables["u"]
+    up = model.add_variables("u_traction", n, lb=0.0, ub=data.traction_max / KN)
+    ur = model.add_variables("u_regen", n, lb=0.0, ub=data.regen_max / KN)
+    uf = model.add_variables("u_friction", n, lb=0.0, ub=data.friction_max / KN)
+    model.add_constraints(
+        "force_split", [(u, 1.0), (up, -1.0), (ur, 1.0), (uf, 1.0)], lo=0.0, hi=0.0
+    )
+    ds = np.asarray(data.lengths)
+    model.add_objective(up, ds * data.traction_factor * KN / MJ)
+    model.add_objective(ur, -ds * data.regen_factor * KN / MJ)
+
+
+def add_efficiency_cells(model: MilpModel, data: ExactData, boxes: MergedCells) -> None:
+    """Map cells: one binary per interval and box of equal efficiency (:mod:`expert.exact_cells`).
+
+    ``Σ_k z_ik = 1``; electric force ``u^e_i = Σ_k f_ik`` with ``f_lo_k z_ik ≤ f_ik ≤ f_hi_k
+    z_ik`` (torque rows; inner upper edges less a margin, as cells are half-open); ``u_i =
+    u^e_i − u^f_i``. RPM as kinetic energy: the interval's mid energy lies in the box's
+    energy range, ``Σ_k e_lo_k z_ik ≤ (E_i + E_{i+1})/2 ≤ Σ_k e_hi_k z_ik``. Battery energy
+    ``Σ_ik Δs_i κ_k f_ik`` (``κ = 1/η`` traction, ``η`` regeneration).
+
+    E is monotone and nearly affine in s within an interval, so the box of the mid energy
+    holds most of the interval. The torque row is exact (u is constant); an interval that
+    crosses an RPM edge is charged one box's efficiency for all of it — the model–simulator
+    discrepancy that :func:`expert.exact.solve_exact` measures and removes by splitting such
+    intervals. (Both nodes in the box would be exact but forces nodes onto the column edges,
+    which is costly and infeasible on coarse routes such as thesis route 4.)
+    """
+    n, K = data.n, boxes.size
+    u, E = model.variables["u"], model.variables["E"]
+    z = model.add_variables("cell", (n, K), binary=True)
+    f = model.add_variables(
+        "cell_force",
+        (n, K),
+        lb=min(0.0, float(boxes.f_lo.min())) / KN,
+        ub=max(0.0, float(boxes.f_hi.max())) / KN,
+    )
+    uf = model.add_variables("u_friction", n, lb=0.0, ub=data.friction_max / KN)
+    model.add_constraints("one_cell", [(z, 1.0)], lo=1.0, hi=1.0)
+    model.add_constraints("cell_force_sum", [(u, 1.0), (f, -1.0), (uf, 1.0)], lo=0.0, hi=0.0)
+    model.add_constraints(
+        "cell_torque_low", [(f.ravel(), 1.0), (z.ravel(), -np.tile(boxes.f_lo / KN, n))], lo=0.0
+    )
+    model.add_constraints(
+        "cell_torque_high", [(f.ravel(), 1.0), (z.ravel(), -np.tile(boxes.f_hi / KN, n))], hi=0.0
+    )
+    mid = [(E[:-1], 0.5), (E[1:], 0.5)]
+    model.add_constraints("cell_speed_low", mid + [(z, -boxes.e_lo)], lo=0.0)
+    model.add_constraints("cell_speed_high", mid + [(z, -boxes.e_hi)], hi=0.0)
+    ds = np.asarray(data.lengths)
+    model.add_objective(f, ds[:, None] * boxes.factor[None, :] * KN / MJ)
+
+
+def add_deadline(model: MilpModel, data: ExactData) -> None:
+    """``Σ_i t_i ≤ T_max − Σ_i δt_i`` (δt: time offsets of general vehicles).
+
+    ``deadline="equal"`` adds, only if needed, an inner tangent restriction later
+    (:meth:`ExactLP.set_arrival_floor`).
+    """
+    t = model.variables["t"]
+    rhs = data.trip_time - float(np.sum(data.time_offset))
+    model.add_constraints("deadline", [(t[None, :], 1.0)], hi=rhs, labels=["arrival"])
+
+
+def add_comfort_terms(model: MilpModel, data: ExactData) -> None:
+    """``λ Σ_i |u_{i+1} − u_i|`` (thesis eq. 7) and ``λ |u_0 − u_prev|`` for a re-solve.
+
+    ``Y_i ≥ ±(u_{i+1} − u_i)``; ``Y_prev ≥ ±(u_0 − u_prev)`` (rows inactive until
+    :meth:`ExactLP.set_previous_force`).
+    """
+    u = model.variables["u"]
+    n = data.n
+    lam = data.comfort * KN / MJ
+    if n >= 2:
+        Y = model.add_variables("comfort", n - 1, lb=0.0)
+        model.add_constraints("comfort_up", [(Y, 1.0), (u[1:], -1.0), (u[:-1], 1.0)], lo=0.0)
+        model.add_constraints("comfort_down", [(Y, 1.0), (u[1:], 1.0), (u[:-1], -1.0)], lo=0.0)
+        model.add_objective(Y, lam)
+    Yp = model.add_variables("comfort_prev", 1, lb=0.0)
+    model.add_constraints("comfort_prev_up", [(Yp, 1.0), (u[:1], -1.0)], lo=-INF)
+    model.add_constraints("comfort_prev_down", [(Yp, 1.0), (u[:1], 1.0)], lo=-INF)
+    model.add_objective(Yp, lam)
+
+
+# ---------------------------------------------------------------------------- the live model
+@dataclass
+class ExactSolution:
+    """One solve of the model (SI units).
+
+    Attributes:
+        status: HiGHS model status string.
+        E: Node energies [J/kg].
+        u: Forces [N].
+        t: Interval time variables [s] (the cut model's lower bound on the exact time).
+        objective: Objective [J] (energy + comfort).
+        comfort: Comfort term [J].
+        cells: Chosen cell per interval ``(row, col)`` or ``None`` without a map.
+        mip_gap: HiGHS's relative MIP gap (0 for an LP).
+        battery: Battery energy the model counts per interval [J].
+    """
+
+    status: str
+    E: np.ndarray
+    u: np.ndarray
+    t: np.ndarray
+    objective: float
+    comfort: float
+    cells: list[tuple[int, int]] | None
+    mip_gap: float
+    battery: np.ndarray | None = None
+
+
+class ExactLP:
+    """The exact model in a live HiGHS object: cuts, bounds and right-hand sides change in
+    place, so re-solves start from the previous basis."""
+
+    def __init__(
+        self,
+        data: ExactData,
+        cells: MergedCells | None = None,
+        *,
+        threads: int | None = None,
+        time_limit: float | None = None,
+        mip_rel_gap: float = 1e-4,
+        name: str = "exact",
+    ) -> None:
+        self.data = data
+        self.cells = cells
+        model = MilpModel(name)
+        add_exact_variables(model, data)
+        add_force_recursion(model, data)
+        if cells is None:
+            add_force_split(model, data)
+        else:
+            add_efficiency_cells(model, data, cells)
+        add_deadline(model, data)
+        add_comfort_terms(model, data)
+        self.model = model
+        self.var = model.variables
+        self.rows = model.row_blocks
+        self.h: highspy.Highs = model.to_highs()
+        h = self.h
+        if threads is not None:
+            h.setOptionValue("threads", int(threads))
+        h.setOptionValue("mip_rel_gap", float(mip_rel_gap))
+        h.setOptionValue("primal_feasibility_tolerance", 1e-9)
+        h.setOptionValue("dual_feasibility_tolerance", 1e-9)
+        if time_limit is not None:
+            h.setOptionValue("time_limit", float(time_limit))
+        if cells is not None:
+            # The loop always hands HiGHS a feasible incumbent (expert.exact_mip); its sub-MIP
+            # heuristics (RINS/RENS) and restarts then cost more time than they save.
+            for option in ("mip_heuristic_run_rins", "mip_heuristic_run_rens", "mip_allow_restart"):
+                h.setOptionValue(option, False)
+        self.energy_cost = np.asarray(model.cost, dtype=float)
+        self.cuts: list[Cut] = []
+        self._power_rows: dict[tuple[str, int, int], int] = {}
+        self._floor_row: int | None = None
+        self._comfort_cols = np.r_[
+            self.var.get("comfort", np.zeros(0, int)), self.var["comfort_prev"]
+        ].astype(int)
+
+    # ------------------------------------------------------------------ blocks on the live model
+    def add_exact_time_cuts(self, cuts: Sequence[Cut]) -> None:
+        """Tangent planes of the exact time (SPEC §3): ``t_i − g0 E_i − g1 E_{i+1} ≥ c``.
+
+        Valid lower bounds because ``T_i`` is convex (:mod:`expert.exact_time`).
+        """
+        if not cuts:
+            return
+        E, t = self.var["E"], self.var["t"]
+        start = self.h.getNumRow()
+        idx, val, ptr, lo = [], [], [], []
+        for c in cuts:
+            ptr.append(len(idx))
+            i = c.interval
+            idx += [int(t[i]), int(E[i]), int(E[i + 1])]
+            val += [1.0, -c.g0, -c.g1]
+            lo.append(c.c)
+        self.h.addRows(
+            len(cuts),
+            np.array(lo),
+            np.full(len(cuts), INF),
+            len(idx),
+            np.array(ptr, dtype=np.int32),
+            np.array(idx, dtype=np.int32),
+            np.array(val),
+        )
+        for k, c in enumerate(cuts):
+            self.h.passRowName(start + k, f"exact_time_cut({c.interval},{len(self.cuts) + k})")
+        self.cuts.extend(cuts)
+
+    def set_power_tangents(self, E_ref: np.ndarray) -> None:
+        """Power envelope ``u v ≤ P`` as tangent restrictions in ``(u, E)`` at ``E_ref``.
+
+        ``u_i ≤ P/√(2E)`` at both nodes of interval i (E monotone: then at every point). The
+        right side is convex in E, so its tangent at ``Ē``, ``u ≤ (P/ȳ)(1.5 − E/ȳ²)``
+        (``ȳ = √(2Ē)``), lies below it: a conservative linear restriction, re-centred at each
+        sequential-linearisation step. Same for the electric braking force and ``P_regen``.
+        """
+        d = self.data
+        E, u = self.var["E"], self.var["u"]
+        parts = []
+        if d.traction_power is not None:
+            parts.append(("traction", d.traction_power, self._traction_col()))
+        if d.regen_power is not None:
+            parts.append(("regen", d.regen_power, self._regen_col()))
+        for kind, P, cols in parts:
+            for i in range(d.n):
+                for side in (0, 1):
+                    e_bar = max(float(E_ref[i + side]), 1e-6)
+                    y = math.sqrt(2.0 * e_bar)
+                    coef_e = P / (y**3) / KN  # u ≤ 1.5 P/y − (P/y³) E   (kN)
+                    rhs = 1.5 * P / y / KN
+                    if i + side in (0, d.n):  # fixed node: the exact bound P/y
+                        y = math.sqrt(2.0 * max(float(E_ref[i + side]), 1e-12))
+                        coef_e, rhs = 0.0, min(P / y, 1e12) / KN
+                    key = (kind, i, side)
+                    col = int(cols[i]) if cols is not None else int(u[i])
+                    if key in self._power_rows:
+                        r = self._power_rows[key]
+                        self.h.changeCoeff(r, int(E[i + side]), coef_e)
+                        self.h.changeRowBounds(r, -INF, rhs)
+                    else:
+                        r = self.h.getNumRow()
+                        self.h.addRow(
+                            -INF,
+                            rhs,
+                            2,
+                            np.array([col, int(E[i + side])], np.int32),
+                            np.array([1.0, coef_e]),
+                        )
+                        self.h.passRowName(r, f"power_{kind}({i},{side})")
+                        self._power_rows[key] = r
+
+    def _traction_col(self) -> np.ndarray | None:
+        return self.var.get("u_traction")
+
+    def _regen_col(self) -> np.ndarray | None:
+        return self.var.get("u_regen")
+
+    def set_deadline(self, trip_time: float) -> None:
+        """Change ``T_max`` (right-hand side of the deadline row)."""
+        self.data.trip_time = trip_time
+        rhs = trip_time - float(np.sum(self.data.time_offset))
+        self.h.changeRowBounds(self.rows["deadline"].start, -INF, rhs)
+
+    def set_time_offset(self, offset: np.ndarray) -> None:
+        """Change the per-interval time offsets δt (general vehicles)."""
+        self.data.time_offset = np.asarray(offset, dtype=float)
+        self.set_deadline(self.data.trip_time)
+
+    def update_surrogate(self, data: ExactData) -> None:
+        """New ``c0_i`` and time offsets δt_i with the same ``η_i`` (so every cut stays valid):
+        only right-hand sides change, and the next solve is warm."""
+        if not np.array_equal(np.asarray(data.eta), np.asarray(self.data.eta)):
+            raise ValueError("update_surrogate needs the same η per interval (cuts depend on it)")
+        data.e_start = self.data.e_start
+        self.data = data
+        rows = self.rows["force_recursion"].rows.astype(np.int32)
+        rhs = np.asarray(data.c0, dtype=float) / KN
+        self.h.changeRowsBounds(rows.size, rows, rhs, rhs)
+        self.set_deadline(data.trip_time)
+
+    def set_start(self, e_start: float) -> None:
+        """Fix ``E_0``."""
+        j = int(self.var["E"][0])
+        self.data.e_start = e_start
+        self.h.changeColBounds(j, e_start, e_start)
+
+    def set_previous_force(self, u_prev: float | None) -> None:
+        """Comfort ``λ|u_0 − u_prev|`` for a re-solve (``None``: no previous force)."""
+        up, down = self.rows["comfort_prev_up"].start, self.rows["comfort_prev_down"].start
+        if u_prev is None:
+            self.h.changeRowBounds(up, -INF, INF)
+            self.h.changeRowBounds(down, -INF, INF)
+        else:
+            self.h.changeRowBounds(up, -u_prev / KN, INF)
+            self.h.changeRowBounds(down, u_prev / KN, INF)
+
+    def set_arrival_floor(self, cuts: Sequence[Cut] | None) -> None:
+        """``deadline="equal"``: ``Σ_i (g0 E_i + g1 E_{i+1} + c) ≥ T_max − Σ δt`` from tangents.
+
+        A tangent lies below ``T_i``, so any point satisfying this has exact arrival ≥ T_max:
+        a convex inner restriction of the (non-convex) equality, used only when the ``max``
+        optimum arrives early. ``None`` removes it.
+        """
+        E = self.var["E"]
+        n = self.data.n
+        if self._floor_row is None:
+            r = self.h.getNumRow()
+            self.h.addRow(-INF, INF, 0, np.zeros(0, np.int32), np.zeros(0))
+            self.h.passRowName(r, "arrival_floor")
+            self._floor_row = r
+        r = self._floor_row
+        if cuts is None:
+            self.h.changeRowBounds(r, -INF, INF)
+            return
+        coef = np.zeros(n + 1)
+        const = 0.0
+        for c in cuts:
+            coef[c.interval] += c.g0
+            coef[c.interval + 1] += c.g1
+            const += c.c
+        for j in range(n + 1):
+            self.h.changeCoeff(r, int(E[j]), float(coef[j]))
+        rhs = self.data.trip_time - float(np.sum(self.data.time_offset)) - const
+        self.h.changeRowBounds(r, rhs, INF)
+
+    def use_time_objective(self, on: bool) -> None:
+        """Minimise ``Σ t_i`` (minimum running time) instead of energy + comfort."""
+        n_col = self.h.getNumCol()
+        cost = np.zeros(n_col)
+        if on:
+            cost[self.var["t"]] = 1.0
+            self.h.changeRowBounds(self.rows["deadline"].start, -INF, INF)
+        else:
+            cost[: self.energy_cost.size] = self.energy_cost
+            self.set_deadline(self.data.trip_time)
+        self.h.changeColsCost(n_col, np.arange(n_col, dtype=np.int32), cost)
+
+    def relax_integrality(self, relax: bool) -> None:
+        """Solve the LP relaxation (``True``) or the MILP (``False``)."""
+        if "cell" not in self.var:
+            return
+        cols = self.var["cell"].ravel().astype(np.int32)
+        kind = np.full(cols.size, 0 if relax else 1, dtype=np.uint8)
+        self.h.changeColsIntegrality(cols.size, cols, kind)
+
+    # ------------------------------------------------------------------ solve
+    def solve(self) -> ExactSolution:
+        """Run HiGHS and read the solution back (SI units)."""
+        h = self.h
+        h.run()
+        status = h.modelStatusToString(h.getModelStatus())
+        if status == "Not Set":  # HiGHS's global scheduler runs another thread count
+            h.resetGlobalScheduler(True)
+            h.run()
+            status = h.modelStatusToString(h.getModelStatus())
+        if status in ("Unknown", "Solve error"):  # numerical trouble: cold restart, then
+            h.clearSolver()  # HiGHS's default tolerances
+            h.run()
+            status = h.modelStatusToString(h.getModelStatus())
+            if status in ("Unknown", "Solve error"):
+                h.setOptionValue("primal_feasibility_tolerance", 1e-7)
+                h.setOptionValue("dual_feasibility_tolerance", 1e-7)
+                h.clearSolver()
+                h.run()
+                status = h.modelStatusToString(h.getModelStatus())
+        if status != "Optimal" and not (
+            status in ("Time limit reached", "Interrupted by user")
+            and h.getInfo().primal_solution_status == 2
+        ):
+            return ExactSolution(
+                status, np.zeros(0), np.zeros(0), np.zeros(0), math.nan, math.nan, None, math.nan
+            )
+        x = np.asarray(h.getSolution().col_value)
+        info = h.getInfo()
+        E = x[self.var["E"]]
+        u = x[self.var["u"]] * KN
+        t = x[self.var["t"]]
+        comfort = float(self.energy_cost[self._comfort_cols] @ x[self._comfort_cols]) * MJ
+        objective = float(self.energy_cost @ x[: self.energy_cost.size]) * MJ
+        cells = None
+        if self.cells is not None:
+            k = x[self.var["cell"]].argmax(axis=1)
+            cells = [(int(self.cells.row[j]), int(self.cells.col_first[j])) for j in k]
+        gap = float(info.mip_gap) if "cell" in self.var else 0.0
+        cost = self.energy_cost
+        blocks = ("cell_force",) if "cell" in self.var else ("u_traction", "u_regen")
+        battery = np.zeros(self.data.n)
+        for name in blocks:
+            cols = self.var[name].reshape(self.data.n, -1)
+            battery += (cost[cols] * x[cols]).sum(axis=1) * MJ
+        return ExactSolution(status, E, u, t, objective, comfort, cells, gap, battery)

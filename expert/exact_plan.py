@@ -1,0 +1,191 @@
+"""``formulation="exact"`` in the registry: dispatch, and the :class:`~expert.plan.Plan` of an
+:class:`~expert.exact.ExactResult`.
+
+Plan fields for this formulation: ``time`` and ``E`` are the **simulator's** node times and
+energies of the plan's forces (the model's node energies agree to rounding for thesis-type
+vehicles, and to :data:`~expert.exact_general.MATCH_TOL` for general ones; its times are exact,
+so "predicted" and exact arrival coincide); ``pwa_speed`` holds the exact speed ``√(2E)`` (no
+PWA is involved) and ``region`` zeros; ``battery_energy`` is the model's per-interval battery
+energy, ``energy_J`` the **simulator's** total; ``extra`` holds the cut loop's account
+(rounds, cuts, energy discrepancy, refinements, SLP history).
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+
+from expert.exact import EXACT_OPTION_NAMES, ExactResult, is_closed_form, solve_thesis_type
+from expert.exact_cuts import ARRIVAL_TOL, InfeasibleError
+from expert.exact_model import ExactLP
+from expert.registry import BuiltModel, Decoded, register_formulation
+
+
+def _solver_kwargs(solver: Any) -> dict[str, Any]:
+    return {
+        "threads": solver.threads,
+        "time_limit": solver.time_limit,
+        "mip_rel_gap": solver.mip_rel_gap,
+    }
+
+
+def solve_exact_problem(problem: Any, solver: Any) -> Any:
+    """The registry's solve hook: ``(Problem, SolverOptions) → Plan``."""
+    from expert.errors import InfeasiblePlanError
+    from expert.exact_general import solve_general, solve_general_refined
+
+    extra = dict(problem.extra)
+    tol = float(extra.get("arrival_tol", ARRIVAL_TOL))
+    length = extra.get("max_interval_length")
+    common = {"comfort": problem.comfort, "deadline": problem.deadline, "arrival_tol": tol}
+    kw = _solver_kwargs(solver)
+    t0 = time.perf_counter()
+    try:
+        if is_closed_form(problem.vehicle):
+            res = solve_thesis_type(
+                problem.route,
+                problem.vehicle,
+                problem.efficiency_map,
+                max_interval_length=length,
+                **common,
+                **kw,
+            )
+        else:
+            if problem.efficiency_map is not None:
+                raise ValueError(
+                    f"formulation 'exact' for vehicle {problem.vehicle.name!r} (r1 or power "
+                    "limits) supports constant efficiencies only; drop the efficiency map"
+                )
+            kw.pop("mip_rel_gap")
+            if length is not None:
+                res = solve_general(
+                    problem.route.split(float(length)), problem.vehicle, **common, **kw
+                )
+            else:
+                res = solve_general_refined(problem.route, problem.vehicle, **common, **kw)
+    except InfeasibleError as err:
+        raise InfeasiblePlanError(str(err)) from None
+    return to_plan(res, problem, solver, time.perf_counter() - t0)
+
+
+def to_plan(res: ExactResult, problem: Any, solver: Any, seconds: float) -> Any:
+    """The :class:`~expert.plan.Plan` of an exact result (module docstring for the fields)."""
+    from expert.plan import Plan
+
+    route, veh = res.route, problem.vehicle
+    traj = res.trajectory
+    u = np.asarray(res.solution.u, dtype=float)
+    E = np.asarray(traj.E, dtype=float)
+    speed = np.sqrt(2.0 * np.maximum(E, 0.0))
+    wheel = u * np.asarray(route.lengths)
+    cell = None
+    if res.solution.cells is not None:
+        cell = np.array(res.solution.cells, dtype=int)
+        batt = np.asarray(res.solution.battery, dtype=float)
+        safe = np.where(batt == 0, 1.0, batt)
+        eff = np.where(
+            wheel > 0, wheel / safe, np.where(wheel < 0, batt / np.where(wheel == 0, 1, wheel), 1.0)
+        )
+    else:
+        eff = np.where(u >= 0, veh.traction_efficiency, veh.regen_efficiency)
+    model_batt = np.asarray(res.solution.battery, dtype=float)
+    late = traj.arrival_time - route.trip_time
+    status = "optimal" if res.solution.status == "Optimal" else res.solution.status.lower()
+    gap = res.solution.mip_gap if cell is not None else 0.0
+    tol = problem.extra.get("arrival_tol", ARRIVAL_TOL)
+    notes = [
+        "exact interval times by tangent cuts; arrival checked by the simulator "
+        f"({late:+.3f} s against the deadline, tolerance {tol} s)",
+        f"model vs simulator battery energy: {100 * res.discrepancy:.3f} % "
+        f"({res.model_energy / 1e6:.3f} vs {res.energy / 1e6:.3f} MJ)",
+    ]
+    if route.n != problem.route.n:
+        notes.append(
+            f"solved on {route.n} control intervals (route split/refined from {problem.route.n})"
+        )
+    extra = {
+        "rounds": res.rounds,
+        "n_cuts": res.n_cuts,
+        "exact_arrival_s": traj.arrival_time,
+        "exact_energy_J": res.energy,
+        "model_energy_J": res.model_energy,
+        "energy_discrepancy": res.discrepancy,
+        **{k: v for k, v in res.notes.items() if k != "energy_discrepancy"},
+    }
+    return Plan(
+        formulation="exact",
+        route=route,
+        vehicle=veh,
+        efficiency_map=problem.efficiency_map,
+        pwa=problem.pwa,
+        deadline=problem.deadline,
+        comfort_weight=problem.comfort,
+        forces=u,
+        E=E,
+        time=np.asarray(traj.t, dtype=float),
+        pwa_speed=speed,
+        region=np.zeros(route.n + 1, dtype=int),
+        torque=u * veh.torque_per_force,
+        rpm=0.5 * (speed[:-1] + speed[1:]) * veh.rpm_per_speed,
+        cell=cell,
+        efficiency=eff,
+        wheel_energy=wheel,
+        battery_energy=model_batt,
+        energy_J=res.energy,
+        comfort_J=res.solution.comfort,
+        objective_J=res.energy + res.solution.comfort,
+        energy_kind="battery",
+        status=status,
+        optimal=status == "optimal",
+        mip_gap=gap,
+        solve_time_s=seconds,
+        build_time_s=0.0,
+        n_variables=res.model_size[0],
+        n_binaries=res.model_size[1],
+        n_constraints=res.model_size[2],
+        solver_options=solver.to_dict(),
+        notes=tuple(notes),
+        extra=_jsonable(extra),
+    )
+
+
+def _jsonable(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.generic):
+        return obj.item()
+    return obj
+
+
+def build_exact(problem: Any) -> BuiltModel:
+    """The exact model before any cut (for inspection, e.g. ``writeModel``); solving goes
+    through :func:`solve_exact_problem`, which adds the cuts in a loop."""
+    from expert.exact import exact_data
+
+    data = exact_data(
+        problem.route, problem.vehicle, comfort=problem.comfort, deadline=problem.deadline
+    )
+    lp = ExactLP(data)
+
+    def decode(x: np.ndarray) -> Decoded:
+        E = np.asarray(x)[lp.var["E"]]
+        t = np.r_[0.0, np.cumsum(np.asarray(x)[lp.var["t"]])]
+        return Decoded(
+            u=np.asarray(x)[lp.var["u"]] * 1e3, E=E, t=t, region=np.zeros(E.size, dtype=int)
+        )
+
+    return BuiltModel(model=lp.model, decode=decode, energy="battery")
+
+
+register_formulation(
+    "exact",
+    build_exact,
+    description="exact interval times by tangent cuts, checked by the simulator (issue 5)",
+    options=EXACT_OPTION_NAMES,
+    solve=solve_exact_problem,
+    replace=True,
+)

@@ -1,0 +1,238 @@
+"""``limetime reproduce``: the thesis's case study, re-solved, validated and written up.
+
+For each thesis route: the ``literature`` plan (no map: Table 11 "No Eff."), the ``limetime``
+plan with the Table 9 map ("With Eff.") and, unless skipped, the ``limetime-literal`` plan
+(Table 13's "With Eff." formulation as written). Every plan is replayed under the exact dynamics.
+The report (``report.md``) puts our Tables 11, 12 and 13 beside the thesis's numbers, lists the
+exact arrival and energy of every plan, and links one six-panel figure per route.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import highspy
+import numpy as np
+from tqdm import tqdm
+
+from expert.figures import six_panel
+from expert.plan import Plan
+from expert.solver import solve
+from expert.validate import Validation, validate
+from limetime_env import Route
+from limetime_env import thesis_data as td
+
+MAP = "thesis-table9"
+
+
+@dataclass(frozen=True)
+class Run:
+    """One solved and validated plan of the case study."""
+
+    route: int
+    formulation: str
+    plan: Plan
+    check: Validation
+
+
+def run_case_study(
+    routes: list[int], *, time_limit: float | None = 60.0, literal: bool = True
+) -> dict[tuple[int, str], Run]:
+    """Solve and validate every (route, formulation), with a progress bar."""
+    jobs = [(i, "literature") for i in routes] + [(i, "limetime") for i in routes]
+    if literal:
+        jobs += [(i, "limetime-literal") for i in routes]
+    out: dict[tuple[int, str], Run] = {}
+    for i, form in tqdm(jobs, desc="reproduce", unit="plan"):
+        emap = None if form == "literature" else MAP
+        limit = None if form == "literature" else time_limit
+        opts = {"threads": 1} | ({"time_limit": limit} if limit else {})
+        plan = solve(f"thesis-{i}", efficiency_map=emap, formulation=form, **opts)
+        out[(i, form)] = Run(i, form, plan, validate(plan))
+    return out
+
+
+def eq7_objective(plan: Plan) -> float:
+    """``plan`` priced as thesis eq. (7) reads literally [J]: the efficiency ``n`` divides the
+    comfort term too, ``Σ_i k_i u_i Δs_i + Σ_i λ |u_{i+1} − u_i| / n_i`` (``n_i`` the cell
+    efficiency of segment i; 0.85 on regeneration). A diagnostic for Table 11, not our objective."""
+    jumps = plan.comfort_weight * np.abs(np.diff(plan.forces))
+    return plan.total_battery_energy + float((jumps / plan.efficiency[:-1]).sum())
+
+
+def _flag(plan: Plan) -> str:
+    return "" if plan.optimal else f" ({plan.status}, gap {100 * (plan.mip_gap or 0):.2g} %)"
+
+
+def _amplitudes(routes: list[int]) -> list[str]:
+    lines = [
+        "| Route | amplitude A [‰] | shape | calibrated | target [MJ] |",
+        "|---|---|---|---|---|",
+    ]
+    for i in routes:
+        meta = Route.preset(f"thesis-{i}").metadata
+        if not meta.get("reconstructed"):
+            lines.append(f"| {i} | — (flat, from the thesis) | — | — | {td.TABLE11_NO_EFF_MJ[i]} |")
+            continue
+        lines.append(
+            f"| {i} | {meta['amplitude_permil']:.6f} | {meta['shape']} | "
+            f"{'yes' if meta['calibrated'] else '**NO**'} | "
+            f"{meta['target_literature_objective_MJ']} |"
+        )
+    return lines
+
+
+def render(runs: dict[tuple[int, str], Run], routes: list[int], figures: dict[int, str]) -> str:
+    """The markdown report."""
+    has_lit = any(f == "limetime-literal" for _, f in runs)
+    L: list[str] = [
+        "# LiMETIME: reproduction of the thesis's case study",
+        "",
+        f"Generated {_dt.datetime.now():%Y-%m-%d %H:%M} by `limetime reproduce` with HiGHS "
+        f"{highspy.Highs().version()} (1 thread, {os.cpu_count()} CPUs on this machine). "
+        "Thesis numbers: MATLAB R2020b intlinprog, 3.6 GHz 6-core PC.",
+        "",
+        "**Routes 2–6 are RECONSTRUCTED and CALIBRATED.** Their grade profiles exist only as "
+        "figures the thesis text lacks; each is rebuilt as amplitude × shape (SPEC §6), the "
+        "amplitude calibrated so that the literature formulation reproduces the route's Table 11 "
+        '"No Eff." energy. Their "No Eff." column therefore matches by construction and is no '
+        "independent check; route 1 (flat) is.",
+        "",
+        *_amplitudes(routes),
+        "",
+        "## Table 11 — final energy (objective incl. comfort λ = 500)",
+        "",
+        "Ours: No Eff. = `literature` (wheel energy Σ u Δs + comfort); With Eff. = `limetime` "
+        "(battery energy with the Table 9 map + comfort; the comfort term is not divided by the "
+        "efficiency). Normalised = With/No, computed; the thesis's printed ratios disagree with "
+        "its own energies (e.g. route 2: 580.13 / 386.59 = 1.50, printed 1.33), so both are "
+        "shown. Avg. Eff. = plain mean of the segments' cell efficiencies, as in the thesis.",
+        "",
+        "| Route | No Eff. ours [MJ] | thesis | With Eff. ours [MJ] | thesis | ratio ours | "
+        "thesis printed | thesis computed | Avg. Eff. ours [%] | thesis [%] |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for i in routes:
+        lit, eff = runs[(i, "literature")].plan, runs[(i, "limetime")].plan
+        printed = {1: 1.18, 2: 1.33, 3: 1.26, 4: 1.19, 5: 1.19, 6: 1.09}[i]
+        L.append(
+            f"| {i} | {lit.objective_MJ:.2f}{_flag(lit)} | {td.TABLE11_NO_EFF_MJ[i]:.2f} | "
+            f"{eff.objective_MJ:.2f}{_flag(eff)} | {td.TABLE11_WITH_EFF_MJ[i]:.2f} | "
+            f"{eff.objective_MJ / lit.objective_MJ:.3f} | {printed:.2f} | "
+            f"{td.TABLE11_WITH_EFF_MJ[i] / td.TABLE11_NO_EFF_MJ[i]:.3f} | "
+            f"{100 * eff.efficiency.mean():.2f} | {td.TABLE11_AVG_EFF_PCT[i]:.2f} |"
+        )
+    L += [
+        "",
+        'Why "With Eff." differs from the thesis: the thesis does not say which speed of a '
+        "segment gives its RPM (we use the mean PWA speed of its two nodes), nor wheel radius "
+        "and gear ratio (SPEC §4: 0.45 m, 3.0); and as written its formulation lets a segment "
+        "at the top torque edge choose no cell at all (we require exactly one).",
+        "",
+        *(
+            [
+                "Our segment efficiencies reproduce the thesis's Avg. Eff. on route 1 exactly, so "
+                "the cells agree; the energy gap there matches eq. (7) read literally, where the "
+                "efficiency n also divides the comfort term: our route-1 `limetime` plan priced "
+                f"that way costs {eq7_objective(runs[(1, 'limetime')].plan) / 1e6:.2f} MJ "
+                f"(thesis {td.TABLE11_WITH_EFF_MJ[1]:.2f} MJ). We keep comfort undivided "
+                "(SPEC §5: energy and comfort reported apart).",
+                "",
+            ]
+            if 1 in routes
+            else []
+        ),
+        "## Table 12 — exact speed √(2E) vs PWA speed (mean over the 21 nodes)",
+        "",
+        "| Route | plan | exact ours [m/s] | thesis | PWA ours [m/s] | thesis | "
+        "difference ours [%] | thesis [%] |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for i in routes:
+        t = td.TABLE12[i]
+        for form in ("literature", "limetime"):
+            ex, pw, d = runs[(i, form)].check.table12()
+            L.append(
+                f"| {i} | {form} | {ex:.2f} | {t[0]:.2f} | {pw:.2f} | {t[1]:.2f} | {d:.2f} | "
+                f"{t[2]:.2f} |"
+            )
+    L += [
+        "",
+        "The thesis prints identical rows for routes 1 and 2; on the reconstructed route 2 our "
+        "plans differ from route 1.",
+        "",
+        "## Table 13 — solve time",
+        "",
+        "| Route | literature [s] | thesis No Eff. [s] | limetime [s] |"
+        + (" limetime-literal [s] |" if has_lit else "")
+        + " thesis With Eff. [s] | ratio ours (limetime/literature) | thesis ratio |",
+        "|---|---|---|---|" + ("---|" if has_lit else "") + "---|---|---|",
+    ]
+    for i in routes:
+        lit, eff = runs[(i, "literature")].plan, runs[(i, "limetime")].plan
+        lit_s = ""
+        if has_lit:
+            p = runs[(i, "limetime-literal")].plan
+            lit_s = f" {p.solve_time_s:.2f}{_flag(p)} |"
+        t = td.TABLE13_S[i]
+        L.append(
+            f"| {i} | {lit.solve_time_s:.3f} | {t[0]:.2f} | {eff.solve_time_s:.2f}{_flag(eff)} |"
+            f"{lit_s} {t[1]:.2f} | {eff.solve_time_s / max(lit.solve_time_s, 1e-9):.1f} | "
+            f"{t[1] / t[0]:.2f} |"
+        )
+    L += [
+        "",
+        "## Plans under the exact dynamics (not in the thesis)",
+        "",
+        "Every plan's forces replayed by `limetime_env.simulator.simulate`. The MILP's energy "
+        "recursion is exact, so the node speeds agree; its PWA time (Table 7) underestimates the "
+        "running time, so **the thesis's plans arrive late**.",
+        "",
+        "| Route | formulation | status | predicted arrival [s] | exact arrival [s] | "
+        "late by [s] | model battery [MJ] | exact battery [MJ] | verdict |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for (i, form), run in sorted(runs.items()):
+        c, p = run.check, run.plan
+        verdict = c.verdict().split(" (")[0]
+        L.append(
+            f"| {i} | {form} | {p.status} | {c.predicted_arrival:.2f} | {c.exact_arrival:.2f} | "
+            f"{c.lateness:+.2f} | {c.model_energy / 1e6:.2f} | {c.exact_energy / 1e6:.2f} | "
+            f"**{verdict}** |"
+        )
+    if figures:
+        L += ["", "## Figures (thesis Appendix A layout, limetime plans)", ""]
+        for i in routes:
+            if i in figures:
+                L += [f"### Route {i}", "", f"![route {i}]({figures[i]})", ""]
+    return "\n".join(L) + "\n"
+
+
+def reproduce(
+    out: str | Path,
+    *,
+    routes: list[int] | None = None,
+    time_limit: float | None = 60.0,
+    literal: bool = True,
+    figures: bool = True,
+) -> Path:
+    """Run the case study and write ``out/report.md`` (and the figures); returns the path."""
+    routes = routes or [1, 2, 3, 4, 5, 6]
+    bad = [i for i in routes if i not in td.ROUTE_TABLE]
+    if bad:
+        raise ValueError(f"thesis routes are 1..6, got {bad}")
+    folder = Path(out)
+    folder.mkdir(parents=True, exist_ok=True)
+    runs = run_case_study(routes, time_limit=time_limit, literal=literal)
+    figs: dict[int, str] = {}
+    if figures:
+        for i in routes:
+            name = f"route-{i}.png"
+            six_panel(runs[(i, "limetime")].check, folder / name, runs[(i, "literature")].check)
+            figs[i] = name
+    path = folder / "report.md"
+    path.write_text(render(runs, routes, figs))
+    return path

@@ -1,0 +1,451 @@
+"""Solving: build a registered formulation, run HiGHS, and return a :class:`~expert.plan.Plan`.
+
+:func:`solve` is the public entry point. Building (:mod:`expert.formulations`) never solves;
+:func:`run_highs` applies the solver options and runs HiGHS once; :func:`assemble_plan` turns the
+decoded solution into a plan. An infeasible instance raises
+:class:`~expert.errors.InfeasiblePlanError`, whose message states the route's minimum running
+time under the same time model (a min-time solve) when the deadline is the reason, or the
+conflicting constraints from HiGHS's irreducible infeasible subset otherwise.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import highspy
+import numpy as np
+
+from expert.cells import cell_table
+from expert.errors import InfeasiblePlanError, NoSolutionError
+from expert.model import MilpModel
+from expert.plan import Plan
+from expert.problem import OPTIMALITY_GAP, Problem, SolverOptions, make_problem
+from expert.registry import BuiltModel, Formulation, get_formulation
+from limetime_env import EfficiencyMap, Route, Vehicle
+
+HIGHS_TUNING: dict[str, Any] = {
+    "mip_heuristic_run_rins": False,
+    "mip_heuristic_run_rens": False,
+    "mip_allow_restart": False,
+}
+"""HiGHS settings applied to every solve. On these small models the RINS/RENS sub-MIPs and
+root restarts took most of the run time (literature route 2: 1.3 s → 0.2 s) without helping."""
+
+TIME_TOL = 1e-6
+"""Relative tolerance when comparing a deadline with the minimum/maximum running time."""
+
+_MS = highspy.HighsModelStatus
+
+
+@dataclass
+class HighsRun:
+    """Outcome of one HiGHS run.
+
+    Attributes:
+        status: Our status string (``optimal``, ``gap limit``, ``time limit``, ``infeasible``…).
+        highs_status: HiGHS's model status, as HiGHS spells it.
+        x: Column values, or ``None`` without a feasible solution.
+        objective: Objective value [J] (NaN without a solution).
+        mip_gap: Relative MIP gap (``None`` if unknown).
+        run_time: HiGHS run time [s] (with a warm start: including it).
+        highs: The solver object (kept for the IIS of an infeasible model).
+    """
+
+    status: str
+    highs_status: str
+    x: np.ndarray | None
+    objective: float
+    mip_gap: float | None
+    run_time: float
+    highs: highspy.Highs
+
+    def row_values(self, model: MilpModel, block: str) -> np.ndarray:
+        """Activities of the rows of constraint block ``block`` (HiGHS ``constrValue``)."""
+        rows = model.row_blocks[block].rows
+        return np.asarray(self.highs.constrValue(rows), dtype=float).reshape(-1)
+
+
+def run_highs(
+    model: MilpModel,
+    solver: SolverOptions,
+    *,
+    start: np.ndarray | None = None,
+    fix: tuple[np.ndarray, np.ndarray] | None = None,
+) -> HighsRun:
+    """Hand ``model`` to HiGHS with ``solver``'s options and :data:`HIGHS_TUNING`, run once.
+
+    Args:
+        model: The built model.
+        solver: Solver controls.
+        start: A full solution vector to start from (MIP start), or ``None``.
+        fix: ``(columns, values)`` to fix before solving, or ``None``.
+    """
+    h = model.to_highs()
+    if fix is not None:
+        cols, vals = np.asarray(fix[0], dtype=np.int32), np.asarray(fix[1], dtype=float)
+        h.changeColsBounds(cols.size, cols, vals, vals)
+    if start is not None:
+        h.setSolution(start.size, np.arange(start.size, dtype=np.int32), np.asarray(start, float))
+    for key, value in HIGHS_TUNING.items():
+        h.setOptionValue(key, value)
+    h.setOptionValue("mip_rel_gap", float(solver.mip_rel_gap))
+    if solver.time_limit is not None:
+        h.setOptionValue("time_limit", float(solver.time_limit))
+    if solver.threads is not None:
+        h.setOptionValue("threads", int(solver.threads))
+    if solver.random_seed is not None:
+        h.setOptionValue("random_seed", int(solver.random_seed))
+    if solver.log_file:
+        Path(solver.log_file).parent.mkdir(parents=True, exist_ok=True)
+        h.setOptionValue("log_file", str(solver.log_file))
+        h.setOptionValue("output_flag", True)
+        h.setOptionValue("log_to_console", bool(solver.output_flag))
+    else:
+        h.setOptionValue("output_flag", bool(solver.output_flag))
+    # HiGHS keeps one global thread scheduler per process and refuses a run whose ``threads``
+    # differs from the one it was started with; reset it around every run so that solves with
+    # different thread counts (ours, or other code in the process) never interfere (~10 µs).
+    highspy.Highs.resetGlobalScheduler(True)
+    try:
+        h.run()
+    finally:
+        highspy.Highs.resetGlobalScheduler(True)
+    ms = h.getModelStatus()
+    info = h.getInfo()
+    has_x = info.primal_solution_status == 2  # kSolutionStatusFeasible
+    gap: float | None = float(info.mip_gap) if model.n_binaries else 0.0
+    if gap is not None and not math.isfinite(gap):
+        gap = None
+    status = _status(ms, gap, solver)
+    x = np.array(h.getSolution().col_value) if has_x else None
+    obj = float(info.objective_function_value) if has_x else math.nan
+    return HighsRun(status, h.modelStatusToString(ms), x, obj, gap, float(h.getRunTime()), h)
+
+
+def _status(ms: highspy.HighsModelStatus, gap: float | None, solver: SolverOptions) -> str:
+    if ms == _MS.kOptimal:
+        proven = gap is not None and gap <= OPTIMALITY_GAP * (1 + 1e-9)
+        return "optimal" if proven else "gap limit"
+    names = {
+        _MS.kTimeLimit: "time limit",
+        _MS.kInfeasible: "infeasible",
+        _MS.kUnboundedOrInfeasible: "infeasible or unbounded",
+        _MS.kUnbounded: "unbounded",
+        _MS.kInterrupt: "interrupted",
+        _MS.kSolutionLimit: "solution limit",
+        _MS.kIterationLimit: "iteration limit",
+        _MS.kObjectiveBound: "objective bound",
+        _MS.kObjectiveTarget: "objective target",
+    }
+    return names.get(ms, str(ms).rsplit(".", 1)[-1].lower())
+
+
+# ---------------------------------------------------------------------------- entry point
+def solve(
+    route: Route | str | Path,
+    vehicle: Vehicle | str | None = None,
+    efficiency_map: EfficiencyMap | str | Path | None = None,
+    formulation: str = "literature",
+    **options: Any,
+) -> Plan:
+    """Solve an energy-optimal driving plan with a registered MILP formulation.
+
+    Args:
+        route: A :class:`~limetime_env.Route`, a preset name (``"thesis-1"``), a JSON path or
+            ``"ttobench:<id>"``.
+        vehicle: A :class:`~limetime_env.Vehicle` or preset name; default ``"thesis"``.
+        efficiency_map: A map or preset/CSV (``"thesis-table9"``); required by the map
+            formulations, optional for ``literature`` (then used to price the plan only).
+        formulation: A name in :data:`expert.FORMULATIONS` (``literature``,
+            ``limetime-literal``, ``limetime``, …).
+        **options: ``deadline`` (``"equal"`` as the thesis, or ``"max"``), ``comfort`` (λ,
+            default 500), ``pwa_regions`` (``None``: Tables 7/8; an int n: least-squares tables
+            with n regions; or :class:`~expert.pwa.PwaTables`), ``valid_cuts`` (default True),
+            ``trip_time`` [s], ``v0`` / ``v_end`` [m/s] (override the route's), and the solver
+            controls ``time_limit`` [s], ``mip_rel_gap``, ``threads``, ``random_seed``,
+            ``log_file``, ``output_flag``; plus the options a formulation registers.
+
+    Returns:
+        The :class:`~expert.plan.Plan`. ``plan.optimal`` is True only for a proven optimum;
+        a time- or gap-limited plan carries its status and gap.
+
+    Raises:
+        InfeasiblePlanError: No plan meets the constraints (the message says why).
+        NoSolutionError: The solver stopped before finding a feasible plan.
+        ValueError: Unknown formulation or option, invalid inputs.
+    """
+    spec = get_formulation(formulation)
+    problem, solver = make_problem(
+        route, vehicle, efficiency_map, extra_names=spec.options, **options
+    )
+    if spec.needs_map and problem.efficiency_map is None:
+        raise ValueError(
+            f"formulation {spec.name!r} needs an efficiency map: pass efficiency_map= "
+            "(e.g. 'thesis-table9', or --map on the command line)"
+        )
+    if spec.solve is not None:
+        return spec.solve(problem, solver)
+    return solve_problem(spec, problem, solver)
+
+
+def build(
+    route: Route | str | Path,
+    vehicle: Vehicle | str | None = None,
+    efficiency_map: EfficiencyMap | str | Path | None = None,
+    formulation: str = "literature",
+    **options: Any,
+) -> BuiltModel:
+    """Build (never solve) a formulation, e.g. to inspect it as an LP file::
+
+        expert.build("thesis-1").model.to_highs().writeModel("plan.lp")
+
+    Arguments as :func:`solve`; solver options are accepted and ignored.
+    """
+    spec = get_formulation(formulation)
+    problem, _ = make_problem(route, vehicle, efficiency_map, extra_names=spec.options, **options)
+    if spec.needs_map and problem.efficiency_map is None:
+        raise ValueError(f"formulation {spec.name!r} needs an efficiency map: pass efficiency_map=")
+    return spec.build(problem)
+
+
+def solve_problem(spec: Formulation, problem: Problem, solver: SolverOptions) -> Plan:
+    """Build ``spec`` for ``problem``, solve once and assemble the plan (or raise)."""
+    t0 = time.perf_counter()
+    built = spec.build(problem)
+    build_s = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    start = warm_start(problem, built, solver) if solver.warm_start else None
+    warm_s = time.perf_counter() - t1
+    main = solver
+    if solver.time_limit is not None:  # the warm start counts against the limit
+        main = replace(solver, time_limit=max(solver.time_limit - warm_s, 0.01))
+    run = run_highs(built.model, main, start=start)
+    run.run_time += warm_s
+    if run.status in ("infeasible", "infeasible or unbounded"):
+        raise diagnose_infeasible(spec, problem, solver, built.model, run)
+    if run.x is None:
+        limit = f" within the time limit {solver.time_limit:g} s" if solver.time_limit else ""
+        raise NoSolutionError(
+            f"HiGHS found no feasible {spec.name} plan for route {problem.route.name!r}{limit} "
+            f"(status: {run.status}); raise time_limit or relax the problem"
+        )
+    return assemble_plan(spec.name, problem, built, run, build_s, solver)
+
+
+WARM_START_ROUNDS = 2
+"""Re-weighting rounds of the warm-start heuristic."""
+
+
+def warm_start(problem: Problem, built: BuiltModel, solver: SolverOptions) -> np.ndarray | None:
+    """A good feasible start for a battery-energy formulation (a heuristic; ``None`` if none).
+
+    1. Solve the literature model; complete ``built`` with its forces fixed (regions, cells and
+       the rest follow), which is feasible because every torque and RPM lies in some cell.
+    2. :data:`WARM_START_ROUNDS` times: read each interval's efficiency factors from the
+       current cells, solve the literature model with that fixed battery pricing
+       (:func:`expert.formulations.build_weighted_literature`), complete ``built`` with the new
+       forces fixed, keep the better plan.
+
+    On the thesis routes this lands within 0-2 % of the optimum in a few tenths of a second,
+    so even a time-limited solve has a good plan and the branch and bound prunes early.
+    """
+    if built.energy != "battery" or problem.objective != "energy" or built.cells is None:
+        return None
+    from expert.formulations import build_weighted_literature
+
+    quick = SolverOptions(threads=solver.threads, time_limit=solver.time_limit, warm_start=False)
+    u_col = built.model.variables["u"]
+    lit = get_formulation("literature").build(problem)
+    first = run_highs(lit.model, quick)
+    if first.x is None:
+        return None
+    best = run_highs(built.model, quick, fix=(u_col, first.x[lit.model.variables["u"]]))
+    if best.x is None:
+        return None
+    cells = built.cells
+    regen_rows = np.flatnonzero(cells.regen)
+    first_traction = int(np.flatnonzero(~cells.regen)[0])
+    for _ in range(WARM_START_ROUNDS):
+        d = built.decode(best.x)
+        rows, cols = d.cell[:, 0], d.cell[:, 1]
+        k_plus = cells.factor[np.where(cells.regen[rows], first_traction, rows), cols]
+        k_minus = cells.factor[regen_rows[0], cols] if regen_rows.size else np.zeros(problem.n)
+        weighted = build_weighted_literature(problem, k_plus, np.minimum(k_minus, 1.0))
+        step = run_highs(weighted.model, quick)
+        if step.x is None:
+            break
+        cand = run_highs(built.model, quick, fix=(u_col, step.x[weighted.model.variables["u"]]))
+        if cand.x is None or cand.objective >= best.objective * (1 - 1e-9):
+            break
+        best = cand
+    return best.x
+
+
+# ---------------------------------------------------------------------------- plan assembly
+def assemble_plan(
+    name: str,
+    problem: Problem,
+    built: BuiltModel,
+    run: HighsRun,
+    build_s: float,
+    solver: SolverOptions,
+    notes: tuple[str, ...] = (),
+) -> Plan:
+    """The :class:`Plan` of a solved model: decode, then price each interval (SPEC §4)."""
+    d = built.decode(run.x)
+    veh, route = problem.vehicle, problem.route
+    E = np.maximum(d.E, 0.0)
+    pwa_speed = problem.pwa.speed(E, d.region)
+    torque = d.u * veh.torque_per_force
+    rpm = 0.5 * (pwa_speed[:-1] + pwa_speed[1:]) * veh.rpm_per_speed
+    wheel = d.u * np.asarray(route.lengths)
+    cell = None
+    if problem.efficiency_map is not None:
+        cells = built.cells or cell_table(problem.efficiency_map, veh, problem.rpm_top)
+        idx = d.cell
+        if idx is None:  # price the plan: the cell holding the model's torque and RPM
+            a = np.clip(np.searchsorted(cells.trq_hi, torque, side="left"), 0, cells.shape[0] - 1)
+            b = np.clip(np.searchsorted(cells.rpm_hi, rpm, side="left"), 0, cells.shape[1] - 1)
+            idx = np.stack([a, b], axis=1)
+        eff = cells.efficiency[idx[:, 0], idx[:, 1]]
+        battery = cells.factor[idx[:, 0], idx[:, 1]] * wheel
+        cell = np.stack([cells.map_rows[idx[:, 0]], idx[:, 1]], axis=1)
+    else:
+        eff = np.where(d.u >= 0, veh.traction_efficiency, veh.regen_efficiency)
+        battery = np.where(
+            wheel >= 0, wheel / veh.traction_efficiency, wheel * veh.regen_efficiency
+        )
+    comfort = problem.comfort * float(np.abs(np.diff(d.u)).sum())
+    energy = float(wheel.sum() if built.energy == "wheel" else battery.sum())
+    model_notes = list(notes)
+    if name == "limetime-literal":
+        model_notes.append(
+            "thesis §2.2 plus 'exactly one cell per segment' and an exact linearisation of "
+            "u/eta; eq. 11 (rounding) omitted"
+        )
+    return Plan(
+        formulation=name,
+        route=route,
+        vehicle=veh,
+        efficiency_map=problem.efficiency_map,
+        pwa=problem.pwa,
+        deadline=problem.deadline,
+        comfort_weight=problem.comfort,
+        forces=d.u,
+        E=E,
+        time=d.t,
+        pwa_speed=pwa_speed,
+        region=d.region,
+        torque=torque,
+        rpm=rpm,
+        cell=cell,
+        efficiency=eff,
+        wheel_energy=wheel,
+        battery_energy=battery,
+        energy_J=energy,
+        comfort_J=comfort,
+        objective_J=run.objective,
+        energy_kind=built.energy,
+        status=run.status,
+        optimal=run.status == "optimal",
+        mip_gap=run.mip_gap,
+        solve_time_s=run.run_time,
+        build_time_s=build_s,
+        n_variables=built.model.n_cols,
+        n_binaries=built.model.n_binaries,
+        n_constraints=built.model.n_rows,
+        solver_options=solver.to_dict(),
+        notes=tuple(model_notes),
+    )
+
+
+# ---------------------------------------------------------------------------- infeasibility
+def time_bounds(problem: Problem, solver: SolverOptions) -> tuple[float, float | None]:
+    """Minimum and (for ``deadline="equal"``) maximum running time under the literature time
+    model — the same dynamics, PWA time, limits and boundary speeds as every thesis
+    formulation (map cells never restrict force or speed: every torque and RPM lies in one).
+
+    Raises:
+        InfeasiblePlanError: Even without a deadline no trajectory exists (with the IIS).
+    """
+    spec = get_formulation("literature")
+    quick = SolverOptions(mip_rel_gap=1e-6, threads=solver.threads, time_limit=solver.time_limit)
+    out = []
+    for objective in ("min_time", "max_time"):
+        if objective == "max_time" and problem.deadline != "equal":
+            out.append(None)
+            continue
+        built = spec.build(problem.replace(objective=objective))
+        run = run_highs(built.model, quick)
+        if run.x is None:
+            conflict = iis_names(run.highs, built.model)
+            raise InfeasiblePlanError(
+                f"route {problem.route.name!r} has no feasible trajectory even without a "
+                f"deadline (vehicle {problem.vehicle.name!r}, v0 = {problem.route.v_start:g} "
+                f"m/s, v_end = {problem.route.v_end:g} m/s); conflicting constraints: "
+                f"{', '.join(conflict) or 'unknown'}",
+                conflict=conflict,
+            )
+        out.append(float(run.x[built.model.variables["t"][-1]]))
+    return out[0], out[1]
+
+
+def iis_names(h: highspy.Highs, model: MilpModel, limit: int = 12) -> tuple[str, ...]:
+    """Names of the rows and columns in HiGHS's irreducible infeasible subset (may be empty)."""
+    try:
+        status, iis = h.getIis()
+    except Exception:  # noqa: BLE001 - IIS support differs across HiGHS builds
+        return ()
+    if status != highspy.HighsStatus.kOk:
+        return ()
+    rows, cols = model.row_names, model.column_names
+    names = [rows[i] for i in iis.row_index_] + [f"bounds of {cols[j]}" for j in iis.col_index_]
+    return tuple(names[:limit])
+
+
+def diagnose_infeasible(
+    spec: Formulation,
+    problem: Problem,
+    solver: SolverOptions,
+    model: MilpModel,
+    run: HighsRun,
+) -> InfeasiblePlanError:
+    """The :class:`InfeasiblePlanError` explaining why ``problem`` has no plan."""
+    bounds = spec.time_bounds or time_bounds
+    try:
+        t_min, t_max = bounds(problem, solver)
+    except InfeasiblePlanError as err:
+        return err
+    T, name = problem.trip_time, problem.route.name
+    model_name = f"the {problem.pwa.name} PWA time model"
+    if T < t_min * (1 - TIME_TOL):
+        return InfeasiblePlanError(
+            f"deadline {T:g} s is below the minimum running time {t_min:.2f} s of route "
+            f"{name!r} under {model_name} (same dynamics and limits, {spec.name} "
+            f"formulation); choose a trip time of at least {math.ceil(t_min * 100) / 100:.2f} s",
+            min_time=t_min,
+            max_time=t_max,
+        )
+    if t_max is not None and T > t_max * (1 + TIME_TOL):
+        return InfeasiblePlanError(
+            f"deadline {T:g} s is above the longest running time {t_max:.2f} s that "
+            f"{model_name} can represent on route {name!r} with t_N = T_max "
+            "(deadline='equal'); use deadline='max' or a trip time of at most "
+            f"{math.floor(t_max * 100) / 100:.2f} s",
+            min_time=t_min,
+            max_time=t_max,
+        )
+    conflict = iis_names(run.highs, model)
+    return InfeasiblePlanError(
+        f"the {spec.name} model of route {name!r} is infeasible although the deadline {T:g} s "
+        f"lies within the feasible running times [{t_min:.2f}, "
+        f"{'∞' if t_max is None else f'{t_max:.2f}'}] s; conflicting constraints (HiGHS IIS): "
+        f"{', '.join(conflict) or 'not identified'}",
+        min_time=t_min,
+        max_time=t_max,
+        conflict=conflict,
+    )
