@@ -57,11 +57,15 @@ class EnergyModel:
 
     def start_column(self, E0: float, E1: float) -> int:
         """Column the trajectory occupies just after its start (the lower one when
-        decelerating from exactly an edge)."""
-        rpm0 = self.rpm_per_speed * (2.0 * E0) ** 0.5
+        decelerating from exactly an edge).
+
+        Decided in kinetic-energy space, where :func:`map_cells_linear` finds the crossings, so
+        that a start a rounding error away from an edge is never counted on both sides.
+        """
+        edges = self.speed_edges_E  # type: ignore[attr-defined]
         if E1 < E0:
-            return bisect.bisect_left(self.rpm_inner, rpm0)  # type: ignore[attr-defined]
-        return self.column(rpm0)
+            return bisect.bisect_left(edges, E0)
+        return bisect.bisect_right(edges, E0)
 
     def cell_efficiency(self, row: int, col: int, braking: bool) -> float:
         """Efficiency of a cell; braking on a map without regeneration rows uses the map's

@@ -233,3 +233,15 @@ def test_simulate_rejects_forces_outside_the_vehicle_range():
     forces[3] = 5e5
     with pytest.raises(ValueError, match=r"forces\[3\].*outside"):
         simulate(forces, route, vehicle)
+
+
+def test_start_a_rounding_error_below_a_column_edge():
+    """Regression: a node one ulp below an RPM edge used to count that edge twice."""
+    from limetime_env.simulator import IntervalStepper
+
+    st = IntervalStepper(
+        Route.preset("thesis-1"), Vehicle.preset("thesis"), EfficiencyMap.preset("thesis-table9")
+    )
+    res = st.step(0, 710.6115168784337, 3.9e5)
+    assert sum(m for _, _, m in res.cells) == pytest.approx(500.0)
+    assert all(0 <= col < 5 for _, col, _ in res.cells)
