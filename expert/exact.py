@@ -50,6 +50,10 @@ from limetime_env import EfficiencyMap, Route, Vehicle
 from limetime_env.physics import interval_coefficients
 from limetime_env.simulator import IntervalStepper, Trajectory, run_stepper
 
+WARM_BUNDLE = (0.96, 1.04)
+"""Relative offsets of the extra tangent points around a warm start's node energies: the
+exact time is then accurate near the expected optimum before the first MILP."""
+
 MAP_DISCREPANCY = 0.005
 """Largest allowed |model − simulator| battery energy, as a share of the route energy."""
 
@@ -246,11 +250,25 @@ def _min_time(route: Route, vehicle: Vehicle, e_start: float | None) -> float:
         )
 
 
+def replay(stepper: IntervalStepper, u: np.ndarray, e0: float) -> Trajectory:
+    """``run_stepper``, guarded against a known simulator issue: a node energy one ulp below
+    an RPM column edge can make the map-cell walk index past the last column (IndexError in
+    ``EnergyModel.cell_efficiency``); the forces are then scaled by ``1 + 1e-12·k`` (moving
+    the nodes by ~1e-9 J/kg) and replayed again. ``Trajectory.forces`` holds the forces used."""
+    for k in range(4):
+        try:
+            return run_stepper(stepper, np.asarray(u, dtype=float) * (1.0 + 1e-12 * k), e0)
+        except IndexError:
+            if k == 3:
+                raise
+    raise AssertionError("unreachable")
+
+
 def referee(stepper: IntervalStepper, e0: float) -> Any:
     """``solution -> exact arrival [s]`` by the simulator's own stepper."""
 
     def arrival(sol: ExactSolution) -> float:
-        traj = run_stepper(stepper, np.asarray(sol.u, dtype=float), e0)
+        traj = replay(stepper, np.asarray(sol.u, dtype=float), e0)
         return traj.arrival_time if not traj.stalled else math.inf
 
     return arrival
@@ -293,10 +311,14 @@ def solve_closed_form(
     )
     if warm_E is not None and np.all(np.isfinite(warm_E)):
         n = route.n
+        bundle = [(1.0, 1.0)] + [(a, b) for a in WARM_BUNDLE for b in WARM_BUNDLE]
         lp.add_exact_time_cuts(
             [
-                cut_at(data, i, float(warm_E[i]), float(warm_E[i + 1]), (i == 0, i == n - 1))
+                cut_at(
+                    data, i, f0 * float(warm_E[i]), f1 * float(warm_E[i + 1]), (i == 0, i == n - 1)
+                )
                 for i in range(n)
+                for f0, f1 in bundle
             ]
         )
     stepper = IntervalStepper(route, vehicle, efficiency_map)
@@ -330,7 +352,8 @@ def solve_closed_form(
         loop = run_cut_loop(lp, judge, tol=arrival_tol, max_rounds=max_rounds, on_infeasible=fail)
     rounds += loop.rounds
     sol = loop.solution
-    traj = run_stepper(stepper, np.asarray(sol.u, dtype=float), data.e_start)
+    traj = replay(stepper, np.asarray(sol.u, dtype=float), data.e_start)
+    sol.u = np.asarray(traj.forces, dtype=float)  # as replayed (see replay)
     model_energy = sol.objective - sol.comfort
     h = lp.h
     n_bin = int(lp.var["cell"].size) if "cell" in lp.var else 0
@@ -421,7 +444,7 @@ def solve_thesis_type(
             break
         refined = split_at_crossings(route, result.trajectory)
         warm_u = expand_forces(route, refined, result.solution.u)
-        warm = run_stepper(
+        warm = replay(
             IntervalStepper(refined, vehicle, efficiency_map), warm_u, 0.5 * route.v_start**2
         ).E
         route = refined

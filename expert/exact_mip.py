@@ -22,7 +22,7 @@ import numpy as np
 from expert.exact_cuts import LoopResult, run_cut_loop
 from expert.exact_model import ExactLP, ExactSolution
 
-MAP_GAP = 1e-3
+MAP_GAP = 1e-4
 """Relative gap between the MILP bound and the plan at which the map loop stops."""
 
 MAX_MILP_SOLVES = 4

@@ -8,6 +8,12 @@ so "predicted" and exact arrival coincide); ``pwa_speed`` holds the exact speed 
 PWA is involved) and ``region`` zeros; ``battery_energy`` is the model's per-interval battery
 energy, ``energy_J`` the **simulator's** total; ``extra`` holds the cut loop's account
 (rounds, cuts, energy discrepancy, refinements, SLP history).
+
+Status: ``optimal`` for thesis-type vehicles (a convex LP solved to the cut tolerance, or, with a
+map, a MILP bound within 1e-4 of the plan: ``mip_gap`` is that certificate); ``gap limit`` when
+the map loop stopped above 1e-4; general vehicles are a fixed point of the sequential
+linearisation (the power envelope makes the problem non-convex), reported as ``local optimum
+(sequential linearisation)`` and never as proven optimal.
 """
 
 from __future__ import annotations
@@ -93,7 +99,13 @@ def to_plan(res: ExactResult, problem: Any, solver: Any, seconds: float) -> Any:
     model_batt = np.asarray(res.solution.battery, dtype=float)
     late = traj.arrival_time - route.trip_time
     status = "optimal" if res.solution.status == "Optimal" else res.solution.status.lower()
-    gap = res.solution.mip_gap if cell is not None else 0.0
+    gap = 0.0
+    if cell is not None:  # the certificate: MILP bound (cut model) against the plan
+        gap = max(float(res.solution.mip_gap), float(res.notes.get("bound_gap", 0.0)))
+        if status == "optimal" and gap > 1e-4 * (1 + 1e-9):
+            status = "gap limit"
+    if "slp" in res.notes:  # general vehicles: a fixed point of the linearisation
+        status = "local optimum (sequential linearisation)"
     tol = problem.extra.get("arrival_tol", ARRIVAL_TOL)
     notes = [
         "exact interval times by tangent cuts; arrival checked by the simulator "

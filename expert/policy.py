@@ -315,7 +315,10 @@ class ExpertPolicy:
         def arrival(sol: ExactSolution) -> float:
             E, total = e0, 0.0
             for j, u in enumerate(sol.u):
-                res = step(k + j, E, float(u))
+                try:
+                    res = step(k + j, E, float(u))
+                except IndexError:  # node one ulp below a map column edge (see exact.replay)
+                    res = step(k + j, E, float(u) * (1.0 + 1e-12))
                 if res.stalled:
                     return math.inf
                 E, total = res.E1, total + res.dt

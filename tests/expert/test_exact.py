@@ -101,3 +101,16 @@ def test_registered_and_plan_round_trip(tmp_path) -> None:
     again = expert.Plan.load(path)
     np.testing.assert_allclose(again.forces, plan.forces)
     assert math.isclose(again.energy_J, plan.energy_J)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("index", range(1, 7))
+def test_all_map_routes_discrepancy_and_replay(index: int) -> None:
+    emap = EfficiencyMap.preset("thesis-table9")
+    route = Route.preset(f"thesis-{index}")
+    res = solve_thesis_type(route, THESIS, emap)
+    traj = simulate(res.solution.u, res.route, THESIS, emap)
+    assert abs(traj.total_battery_energy - res.model_energy) <= 0.005 * traj.total_battery_energy
+    assert abs(traj.arrival_time - route.trip_time) <= 0.05
+    assert not traj.overspeed and not traj.stalled
+    assert res.notes["bound_gap"] <= 1e-3

@@ -34,3 +34,37 @@ def test_parity_with_gpops2() -> None:
     assert abs(traj.arrival_time - 1541.0) <= 0.5
     assert traj.total_battery_energy / KWH <= 442.3
     assert envelope_violation(traj, VIRM) <= 1e-6 and not traj.overspeed
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("train", ["NL_Intercity_VIRM6", "CH_Stadler_FLIRT_TPF"])
+def test_every_ttobench_track_is_solved_feasibly(train: str) -> None:
+    from limetime_env.min_time import minimum_running_time
+    from limetime_env.ttobench import sources
+
+    veh = Vehicle.preset(f"ttobench:{train}")
+    for track in sources.list_shipped()["tracks"]:
+        route = Route.from_ttobench(track)
+        route = route.with_trip_time(round(1.15 * minimum_running_time(route, veh), 1))
+        res = solve_general_refined(route, veh, comfort=0.0)
+        traj = simulate(res.solution.u, res.route, veh)
+        assert traj.arrival_time <= route.trip_time + 0.05, track
+        assert not traj.overspeed and not traj.stalled, track
+        assert envelope_violation(traj, veh) <= 1e-6, track
+
+
+def test_solve_api_parity_with_comfort_zero() -> None:
+    import expert
+
+    plan = expert.solve(
+        "ttobench:00_var_speed_limit_100",
+        "gpops-virm6",
+        formulation="exact",
+        trip_time=1541,
+        v0=1,
+        v_end=1,
+        comfort=0.0,
+        deadline="max",
+    )
+    assert plan.energy_J / KWH <= 442.3
+    assert abs(plan.extra["exact_arrival_s"] - 1541.0) <= 0.5

@@ -97,3 +97,38 @@ def test_general_vehicle_closed_loop_keeps_deadline_and_envelope() -> None:
 def test_policy_rejects_map_for_general_vehicle() -> None:
     with pytest.raises(ValueError, match="constant efficiencies"):
         ExpertPolicy("thesis-1", "gpops-virm6", "thesis-table9")
+
+
+def test_env_closed_loop_return_is_minus_the_plan_objective() -> None:
+    env_mod = pytest.importorskip("limetime_env.envs.limetime_env")
+    env = env_mod.LiMETIMEEnv(route="thesis-2", efficiency_map=None)
+    policy = ExpertPolicy("thesis-2")
+    plan = solve_closed_form(Route.preset("thesis-2"), THESIS)
+    for use_obs in (False, True):
+        obs, info = env.reset(seed=0)
+        total, done = 0.0, False
+        while not done:
+            if use_obs:
+                action, _ = policy.predict(obs)
+            else:
+                action = policy.predict_from_info(info)
+            obs, reward, terminated, truncated, info = env.step(action)
+            total += reward
+            done = terminated or truncated
+        assert info["arrived"] and info["lateness"] <= 0.05
+        assert -total == pytest.approx(plan.solution.objective / 1e6, rel=1e-3)
+
+
+@pytest.mark.slow
+def test_policy_with_map_from_mid_route() -> None:
+    from limetime_env import EfficiencyMap
+
+    emap = EfficiencyMap.preset("thesis-table9")
+    route = Route.preset("thesis-5")
+    plan = solve_closed_form(route, THESIS, emap)
+    policy = ExpertPolicy(route, THESIS, emap)
+    traj, u = plan.trajectory, plan.solution.u
+    d = policy.solve_from(10, traj.v[10], traj.t[10], u[9])
+    tail = plan.model_energy - plan.solution.battery[:10].sum()
+    tail += 500 * np.abs(np.diff(u[9:])).sum()
+    assert d.objective == pytest.approx(tail, rel=2e-3)
