@@ -9,7 +9,7 @@ import pytest
 
 from limetime_env import Route, Vehicle
 from limetime_env.cli import main
-from limetime_env.cli_sim import accelerate_cruise_brake, on_time_profile
+from limetime_env.profiles import accelerate_cruise_brake, on_time_profile
 from limetime_env.simulator import simulate
 
 
