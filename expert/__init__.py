@@ -7,6 +7,11 @@ Public API::
     plan = solve("thesis-1", efficiency_map="thesis-table9", formulation="limetime")
     report = validate(plan)                                      # replay in the exact simulator
     print(report.summary())                                      # "ARRIVES 23.4 s LATE" …
+    plan = solve("thesis-1", formulation="exact")                # on time under exact dynamics
+    policy = ExpertPolicy("thesis-1")                            # closed-loop re-solving expert
+
+The comfort weight λ defaults to the vehicle's convention (:func:`expert.problem.default_comfort`:
+500 for the thesis vehicle, 0 for others); ``comfort=`` overrides it.
 
 Formulations live in the registry :data:`FORMULATIONS` (:mod:`expert.registry`); a module that
 calls :func:`register_formulation` adds one. ``expert.exact`` is imported here when it exists.
@@ -17,7 +22,8 @@ Modules: :mod:`~expert.model` (sparse MILP container, named blocks → HiGHS),
 (:func:`build`, :func:`solve`, warm start, infeasibility diagnosis), :mod:`~expert.plan`,
 :mod:`~expert.validate`, :mod:`~expert.pwa` (Tables 7/8, least-squares fits),
 :mod:`~expert.cells`, :mod:`~expert.calibrate` (routes 2–6), :mod:`~expert.report` and
-:mod:`~expert.figures` (``limetime reproduce``), :mod:`~expert.cli`.
+:mod:`~expert.figures` (``limetime reproduce``), :mod:`~expert.cli`; the exact-time expert
+:mod:`~expert.exact` (``formulation="exact"``) and :mod:`~expert.policy` (:class:`ExpertPolicy`).
 """
 
 from __future__ import annotations
@@ -39,8 +45,12 @@ for _name in ("expert.exact",):
         if _err.name != _name:
             raise
 
+# After the formulations: expert.policy imports expert.exact (which registers "exact").
+from expert.policy import ExpertPolicy  # noqa: E402
+
 __all__ = [
     "FORMULATIONS",
+    "ExpertPolicy",
     "InfeasiblePlanError",
     "NoSolutionError",
     "Plan",

@@ -16,6 +16,8 @@ key                        meaning
 ``objective_MJ``           solver objective [MJ] (the thesis's "Final Energy")
 ``energy_MJ``              objective energy term [MJ]; ``energy_kind`` ``wheel`` or ``battery``
 ``comfort_MJ``             comfort term λ Σ|Δu| [MJ]
+``comfort_lambda``         λ used [J/N]: ``--comfort``, else the vehicle's convention (500 for
+                           the thesis vehicle, 0 for others: energy only)
 ``model_battery_MJ``       battery energy the model assigns to the plan [MJ]
 ``solve_s``                HiGHS run time [s]; ``build_s`` model building time [s]
 ``predicted_arrival_s``    arrival the PWA time model predicts [s]
@@ -35,7 +37,9 @@ key                        meaning
 
 ``limetime reproduce --out DIR`` solves the thesis's case study (six routes, with and without
 the Table 9 map), validates every plan under the exact dynamics and writes ``DIR/report.md``
-with our Tables 11–13 beside the thesis's, plus ``DIR/route-<i>.png`` six-panel figures.
+with our Tables 11–13 beside the thesis's, the exact-time expert's table (``formulation exact``,
+without and with the map; ``--skip-exact`` to leave it out) against the thesis-model plans
+replayed exactly, plus ``DIR/route-<i>.png`` six-panel figures.
 """
 
 from __future__ import annotations
@@ -74,7 +78,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--trip-time", type=float, default=None, help="deadline [s] (default: route's)")
     p.add_argument("--v0", type=float, default=None, help="start speed [m/s]")
     p.add_argument("--v-end", type=float, default=None, help="end speed [m/s]")
-    p.add_argument("--comfort", type=float, default=None, help="λ [J/N] (default 500)")
+    p.add_argument(
+        "--comfort",
+        type=float,
+        default=None,
+        help="comfort weight λ [J/N] (default: the vehicle's convention, 500 for the thesis "
+        "vehicle as in the thesis, 0 = energy only for other vehicles such as gpops-virm6 "
+        "and TTOBench trains)",
+    )
     p.add_argument(
         "--pwa-regions",
         type=int,
@@ -107,6 +118,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--skip-literal",
         action="store_true",
         help="do not solve the (slow) limetime-literal formulation",
+    )
+    r.add_argument(
+        "--skip-exact",
+        action="store_true",
+        help="do not solve the exact-time formulation (formulation exact, with and without map)",
     )
     r.add_argument("--no-figures", action="store_true")
     r.set_defaults(func=_reproduce)
@@ -192,6 +208,7 @@ def solve_json(plan: Any, check: Any) -> dict[str, Any]:
         "energy_MJ": plan.energy_MJ,
         "energy_kind": plan.energy_kind,
         "comfort_MJ": plan.comfort_MJ,
+        "comfort_lambda": plan.comfort_weight,
         "model_battery_MJ": plan.total_battery_energy / 1e6,
         "solve_s": plan.solve_time_s,
         "build_s": plan.build_time_s,
@@ -223,6 +240,7 @@ def _reproduce(args: argparse.Namespace) -> int:
         routes=routes,
         time_limit=args.time_limit,
         literal=not args.skip_literal,
+        exact=not args.skip_exact,
         figures=not args.no_figures,
     )
     print(f"wrote {path}", file=sys.stderr)

@@ -5,7 +5,8 @@ exact time over distance, with the deadline; (c) RPM: the model's per-interval R
 speed) and the exact motor speed at the nodes; (d) torque per segment; (e) cumulative energy
 without efficiency (wheel) and with efficiency (model and exact battery), plus the wheel energy
 of the literature plan where given; (f) efficiency per segment: the model's cell and the exact
-effective efficiency.
+effective efficiency. Where an exact-time plan is given (``exact=``, ``formulation="exact"``) its
+exact speed, time and battery energy are overlaid in green in (a), (b) and (e).
 """
 
 from __future__ import annotations
@@ -22,8 +23,16 @@ from expert.validate import Validation  # noqa: E402
 from limetime_env.constants import MJ  # noqa: E402
 
 
-def six_panel(check: Validation, path: str | Path, literature: Validation | None = None) -> Path:
-    """Draw the six panels of ``check.plan`` (and its exact replay) into a PNG at ``path``."""
+def six_panel(
+    check: Validation,
+    path: str | Path,
+    literature: Validation | None = None,
+    exact: Validation | None = None,
+) -> Path:
+    """Draw the six panels of ``check.plan`` (and its exact replay) into a PNG at ``path``;
+    ``literature`` adds its wheel energy to (e), ``exact`` an exact-time plan to (a), (b), (e)."""
+    xs = None if exact is None else exact.plan.positions / 1000.0
+    x_label = "" if exact is None else f"exact-time plan ({exact.verdict().split(' (')[0]})"
     plan, traj = check.plan, check.trajectory
     s = plan.positions / 1000.0
     seg = np.arange(plan.n)
@@ -36,11 +45,15 @@ def six_panel(check: Validation, path: str | Path, literature: Validation | None
     a.plot(s, check.exact_speed, "k-o", ms=3, label="exact (simulator)")
     a.plot(s, plan.model_speed, "b--", label="model √(2E)")
     a.plot(s, plan.pwa_speed, "r-s", ms=3, label="PWA (Table 8)")
+    if exact is not None:
+        a.plot(xs, exact.exact_speed, "g-", lw=1.5, label=x_label)
     a.set(title="(a) speed", xlabel="distance [km]", ylabel="speed [m/s]")
     a.legend(fontsize=8)
     a = ax[0, 1]
     a.plot(s, plan.time, "r-", label="model (PWA time)")
     a.plot(s, check.exact_time, "k-", label="exact")
+    if exact is not None:
+        a.plot(xs, exact.exact_time, "g-", lw=1.5, label=x_label)
     a.axhline(plan.trip_time, color="gray", ls=":", label=f"T_max = {plan.trip_time:g} s")
     a.set(title="(b) time", xlabel="distance [km]", ylabel="time [s]")
     a.legend(fontsize=8)
@@ -65,6 +78,9 @@ def six_panel(check: Validation, path: str | Path, literature: Validation | None
     if literature is not None:
         lit = literature.plan
         a.plot(s, np.r_[0, np.cumsum(lit.wheel_energy)] / MJ, "c:", label="literature plan")
+    if exact is not None:
+        e_x = np.r_[0, np.cumsum(exact.trajectory.battery_energy)] / MJ
+        a.plot(xs, e_x, "g-", lw=1.5, label="exact-time plan (exact battery)")
     a.set(title="(e) energy", xlabel="distance [km]", ylabel="energy [MJ]")
     a.legend(fontsize=8)
     a = ax[2, 1]

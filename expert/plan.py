@@ -57,7 +57,8 @@ class Plan:
         efficiency_map: The map used by the model or to price the plan, or ``None``.
         pwa: The PWA time and speed tables of the model.
         deadline: ``"equal"`` (``t_N = T_max``) or ``"max"`` (``t_N ≤ T_max``).
-        comfort_weight: λ [J/N].
+        comfort_weight: λ [J/N] used by the solve (explicit, or the vehicle's default:
+            :func:`expert.problem.default_comfort`).
         forces: Force per interval [N], (N,).
         E: Kinetic energy per unit mass at the nodes [J/kg], (N+1,).
         time: Model (PWA) time at the nodes [s], (N+1,).
@@ -245,7 +246,8 @@ class Plan:
                 f"{self.map_name or 'none'}, deadline {self.deadline} {self.trip_time:g} s)",
                 f"status: {self.status_line}; solve {self.solve_time_s:.3f} s",
                 f"objective {self.objective_MJ:.3f} MJ = {self.energy_kind} energy "
-                f"{self.energy_MJ:.3f} MJ + comfort {self.comfort_MJ:.3f} MJ",
+                f"{self.energy_MJ:.3f} MJ + comfort {self.comfort_MJ:.3f} MJ "
+                f"(λ = {self.comfort_weight:g} J/N)",
                 f"predicted arrival (PWA time model) {self.predicted_arrival:.2f} s",
                 f"model: {self.n_variables} variables ({self.n_binaries} binary), "
                 f"{self.n_constraints} constraints",

@@ -26,8 +26,30 @@ from limetime_env import EfficiencyMap, Route, Vehicle, resolve_route
 from limetime_env.constants import COMFORT_LAMBDA
 from limetime_env.physics import interval_coefficients
 
-DEFAULT_COMFORT = COMFORT_LAMBDA
+THESIS_COMFORT = COMFORT_LAMBDA
 """λ of the thesis and Wang et al. [J per N of force change] (:mod:`limetime_env.constants`)."""
+
+DEFAULT_COMFORT = THESIS_COMFORT
+"""Kept for compatibility: the thesis's λ. The *default* λ of a solve depends on the vehicle,
+see :func:`default_comfort`."""
+
+THESIS_VEHICLE_NAMES = ("thesis",)
+"""Vehicles that follow the thesis's objective convention (energy + λ Σ|Δu|, λ = 500): the
+``thesis`` preset and any vehicle built by :meth:`~limetime_env.Vehicle.from_thesis` with its
+default name."""
+
+
+def default_comfort(vehicle: Vehicle) -> float:
+    """The comfort weight λ [J/N] a solve uses when none is given: the vehicle's convention.
+
+    The one place where the default is resolved. The thesis vehicle (name ``"thesis"``, the
+    preset and :meth:`~limetime_env.Vehicle.from_thesis`) follows the thesis and Wang et al.:
+    λ = :data:`THESIS_COMFORT` (500, SPEC §5). Every other vehicle (TTOBench trains, the
+    ``gpops-virm6`` train of the GPOPS-II parity run, custom vehicles) gets λ = 0: those
+    comparisons minimise energy only. An explicit ``comfort=`` always wins.
+    """
+    return THESIS_COMFORT if vehicle.name in THESIS_VEHICLE_NAMES else 0.0
+
 
 OPTIMALITY_GAP = 1e-4
 """Relative MIP gap at or below which a solve counts as proven optimal (HiGHS's default)."""
@@ -101,7 +123,8 @@ class Problem:
         efficiency_map: The motor/inverter map, or ``None``.
         pwa: The PWA time and speed tables.
         deadline: ``"equal"`` or ``"max"`` (see :data:`DEADLINES`).
-        comfort: λ [J/N]; 0 drops the comfort term.
+        comfort: λ [J/N]; 0 drops the comfort term; ``None`` (the default) resolves to the
+            vehicle's convention, :func:`default_comfort` (500 for the thesis vehicle, else 0).
         valid_cuts: Add valid inequalities to the thesis's δ/z and threshold-binary forms
             (:func:`expert.blocks.add_pwa_region_cuts`,
             :func:`expert.efficiency_blocks.add_cell_cuts`): same feasible set and optimum,
@@ -116,7 +139,7 @@ class Problem:
     efficiency_map: EfficiencyMap | None
     pwa: PwaTables
     deadline: str = "equal"
-    comfort: float = DEFAULT_COMFORT
+    comfort: float | None = None
     valid_cuts: bool = True
     objective: str = "energy"
     extra: dict[str, Any] = field(default_factory=dict, compare=False)
@@ -126,10 +149,21 @@ class Problem:
             raise ValueError(
                 f"deadline must be one of {', '.join(DEADLINES)}, got {self.deadline!r}"
             )
+        if self.comfort is None:
+            object.__setattr__(self, "comfort", default_comfort(self.vehicle))
+        object.__setattr__(self, "comfort", float(self.comfort))
         if not (math.isfinite(self.comfort) and self.comfort >= 0):
             raise ValueError(f"comfort (λ) must be a finite number >= 0, got {self.comfort!r}")
         if self.objective not in ("energy", "min_time", "max_time"):
             raise ValueError(f"objective must be energy, min_time or max_time: {self.objective!r}")
+
+    def check_pwa_range(self) -> None:
+        """Raise a ValueError when the route's and vehicle's speeds exceed the PWA tables' range.
+
+        Only the thesis formulations use the PWA tables; they reach this check through
+        :attr:`dynamics` (every one of them builds its recursion from it), so the formulation
+        ``exact`` — which never reads PWA tables nor :attr:`dynamics` — is not blocked.
+        """
         top = float(self.e_upper.max())
         if top > self.pwa.e_max * (1 + 1e-9):
             raise ValueError(
@@ -151,7 +185,11 @@ class Problem:
 
     @cached_property
     def dynamics(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(A, B, C)`` of the exact recursion (module docstring), shape (N,) each."""
+        """``(A, B, C)`` of the exact recursion (module docstring), shape (N,) each.
+
+        The thesis formulations' entry point into the problem data: it also checks that the
+        PWA tables cover the speeds (:meth:`check_pwa_range`)."""
+        self.check_pwa_range()
         veh = self.vehicle
         if veh.r1 != 0.0 or veh.has_power_limit:
             raise ValueError(
@@ -187,6 +225,7 @@ class Problem:
     @property
     def rpm_top(self) -> float:
         """Largest motor speed the PWA speed can give [rpm]."""
+        self.check_pwa_range()
         E = np.asarray(self.pwa.borders)
         v = max(
             float(np.max(self.pwa.speed(E[:-1], np.arange(E.size - 1)))),
@@ -249,7 +288,7 @@ def make_problem(
         efficiency_map=emap,
         pwa=tables,
         deadline=str(options.get("deadline", "equal")),
-        comfort=float(options.get("comfort", DEFAULT_COMFORT)),
+        comfort=None if options.get("comfort") is None else float(options["comfort"]),
         valid_cuts=bool(options.get("valid_cuts", True)),
         extra={k: options[k] for k in extra_names if k in options},
     )

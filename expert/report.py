@@ -2,9 +2,16 @@
 
 For each thesis route: the ``literature`` plan (no map: Table 11 "No Eff."), the ``limetime``
 plan with the Table 9 map ("With Eff.") and, unless skipped, the ``limetime-literal`` plan
-(Table 13's "With Eff." formulation as written). Every plan is replayed under the exact dynamics.
-The report (``report.md``) puts our Tables 11, 12 and 13 beside the thesis's numbers, lists the
-exact arrival and energy of every plan, and links one six-panel figure per route.
+(Table 13's "With Eff." formulation as written); and, unless skipped, the ``exact`` formulation
+(issue 5) without and with the map — plans that are on time under the exact dynamics. Every
+plan is replayed under the exact dynamics. The report (``report.md``) puts our Tables 11, 12 and
+13 beside the thesis's numbers, lists the exact arrival and energy of every plan, compares the
+exact-time plans with the thesis-model plans replayed exactly, and links one six-panel figure
+per route.
+
+Keys of :func:`run_case_study`'s result: ``(route, formulation)`` with formulation one of
+``literature``, ``limetime``, ``limetime-literal``, :data:`EXACT` (``exact`` without map) and
+:data:`EXACT_MAP` (``exact`` with the Table 9 map).
 """
 
 from __future__ import annotations
@@ -21,11 +28,20 @@ from tqdm import tqdm
 from expert.figures import six_panel
 from expert.plan import Plan
 from expert.solver import solve
-from expert.validate import Validation, validate
+from expert.validate import ARRIVAL_TOL, Validation, validate
 from limetime_env import Route
 from limetime_env import thesis_data as td
 
 MAP = "thesis-table9"
+
+EXACT = "exact"
+"""Case-study key of the exact formulation without map."""
+
+EXACT_MAP = "exact+map"
+"""Case-study key of the exact formulation with the Table 9 map."""
+
+_THESIS_TWIN = {EXACT: "literature", EXACT_MAP: "limetime"}
+"""The thesis-model plan each exact plan is compared with (same map, same objective form)."""
 
 
 @dataclass(frozen=True)
@@ -39,19 +55,27 @@ class Run:
 
 
 def run_case_study(
-    routes: list[int], *, time_limit: float | None = 60.0, literal: bool = True
+    routes: list[int],
+    *,
+    time_limit: float | None = 60.0,
+    literal: bool = True,
+    exact: bool = True,
 ) -> dict[tuple[int, str], Run]:
-    """Solve and validate every (route, formulation), with a progress bar."""
+    """Solve and validate every (route, formulation), with a progress bar (keys: module
+    docstring)."""
     jobs = [(i, "literature") for i in routes] + [(i, "limetime") for i in routes]
     if literal:
         jobs += [(i, "limetime-literal") for i in routes]
+    if exact:
+        jobs += [(i, EXACT) for i in routes] + [(i, EXACT_MAP) for i in routes]
     out: dict[tuple[int, str], Run] = {}
-    for i, form in tqdm(jobs, desc="reproduce", unit="plan"):
-        emap = None if form == "literature" else MAP
-        limit = None if form == "literature" else time_limit
+    for i, key in tqdm(jobs, desc="reproduce", unit="plan"):
+        form = "exact" if key in (EXACT, EXACT_MAP) else key
+        emap = None if key in ("literature", EXACT) else MAP
+        limit = None if emap is None else time_limit
         opts = {"threads": 1} | ({"time_limit": limit} if limit else {})
         plan = solve(f"thesis-{i}", efficiency_map=emap, formulation=form, **opts)
-        out[(i, form)] = Run(i, form, plan, validate(plan))
+        out[(i, key)] = Run(i, key, plan, validate(plan))
     return out
 
 
@@ -65,6 +89,13 @@ def eq7_objective(plan: Plan) -> float:
 
 def _flag(plan: Plan) -> str:
     return "" if plan.optimal else f" ({plan.status}, gap {100 * (plan.mip_gap or 0):.2g} %)"
+
+
+def _status(plan: Plan) -> str:
+    if plan.optimal:
+        return plan.status
+    gap = "" if plan.mip_gap is None else f", gap {100 * plan.mip_gap:.2g} %"
+    return f"**{plan.status}**{gap}"
 
 
 def _amplitudes(routes: list[int]) -> list[str]:
@@ -203,12 +234,105 @@ def render(runs: dict[tuple[int, str], Run], routes: list[int], figures: dict[in
             f"{c.lateness:+.2f} | {c.model_energy / 1e6:.2f} | {c.exact_energy / 1e6:.2f} | "
             f"**{verdict}** |"
         )
+    if any(k in (EXACT, EXACT_MAP) for _, k in runs):
+        L += ["", *_exact_section(runs, routes)]
     if figures:
-        L += ["", "## Figures (thesis Appendix A layout, limetime plans)", ""]
+        L += [
+            "",
+            "## Figures (thesis Appendix A layout, limetime plans)",
+            "",
+            "Where the exact formulation ran, its plan with the map is drawn in green in panels "
+            "(a), (b) and (e): on time, where the limetime plan's exact time overshoots T_max.",
+            "",
+        ]
         for i in routes:
             if i in figures:
                 L += [f"### Route {i}", "", f"![route {i}]({figures[i]})", ""]
     return "\n".join(L) + "\n"
+
+
+def _exact_section(runs: dict[tuple[int, str], Run], routes: list[int]) -> list[str]:
+    """The table of the exact-time expert and its contrast with the thesis-model plans."""
+    L = [
+        "## Exact-time expert (plans true under the exact dynamics)",
+        "",
+        '`formulation="exact"` (issue 5): the exact interval time `T_i(E_i, E_{i+1})` by '
+        "tangent cuts until the **simulator's** arrival meets the deadline (tolerance 0.05 s), "
+        "the same exact energy recursion, objective and λ = 500 as the thesis's plans; with the "
+        "map one cell per interval with RPM bounds as kinetic-energy bounds, intervals crossing "
+        "an RPM column edge split until the model–simulator battery energy discrepancy is "
+        "below 0.5 %. Energy is the simulator's battery energy of the plan.",
+        "",
+        "| Route | map | status | objective [MJ] | energy [MJ] | comfort [MJ] | "
+        "exact arrival [s] | error vs deadline [s] | energy discrepancy [%] | intervals | "
+        "solve [s] |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for i in routes:
+        for key in (EXACT, EXACT_MAP):
+            if (i, key) not in runs:
+                continue
+            p, c = runs[(i, key)].plan, runs[(i, key)].check
+            disc = p.extra.get("energy_discrepancy")
+            disc_s = "—" if disc is None else f"{100 * disc:.2f}"
+            L.append(
+                f"| {i} | {p.map_name or 'none'} | {_status(p)} | "
+                f"{p.objective_MJ:.2f} | {p.energy_MJ:.2f} | {p.comfort_MJ:.2f} | "
+                f"{c.exact_arrival:.2f} | {c.lateness:+.3f} | {disc_s} | {p.n} | "
+                f"{p.solve_time_s:.2f} |"
+            )
+    pairs = [
+        (runs[(i, k)], runs[(i, _THESIS_TWIN[k])])
+        for i in routes
+        for k in (EXACT, EXACT_MAP)
+        if (i, k) in runs and (i, _THESIS_TWIN[k]) in runs
+    ]
+    n_late = sum(th.check.lateness > ARRIVAL_TOL for _, th in pairs)
+    n_on = sum(ex.check.on_time for ex, _ in pairs)
+    L += [
+        "",
+        "### Exact-time plans vs the thesis-model plans replayed exactly",
+        "",
+        f"**{n_late} of {len(pairs)} thesis-model plans** (`literature` without map, `limetime` "
+        "with the map) **ARRIVE LATE** when replayed under the exact dynamics: their PWA time "
+        "model underestimates the running time, so their lower energy is bought with "
+        f"lateness. **{n_on} of {len(pairs)} exact-time plans arrive on time** (within "
+        f"{ARRIVAL_TOL:g} s). Δ energy is what keeping the timetable really costs; where it is "
+        "negative, the thesis model also mispriced its own plan (cells chosen from the PWA "
+        "speed), which is then both late and dearer. Energies are the simulator's battery "
+        "energies.",
+        "",
+        "| Route | map | thesis-model plan | its exact arrival [s] | late by [s] | "
+        "its exact energy [MJ] | exact-time plan: arrival [s] | energy [MJ] | "
+        "Δ energy [MJ] | Δ energy [%] | Δ objective [MJ] |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for i in routes:
+        for key in (EXACT, EXACT_MAP):
+            twin = _THESIS_TWIN[key]
+            if (i, key) not in runs or (i, twin) not in runs:
+                continue
+            ex, th = runs[(i, key)], runs[(i, twin)]
+            e_ex, e_th = ex.check.exact_energy / 1e6, th.check.exact_energy / 1e6
+            o_th = e_th + th.plan.comfort_MJ
+            late = (
+                f"**{th.check.lateness:+.2f} (LATE)**"
+                if th.check.lateness > ARRIVAL_TOL
+                else f"{th.check.lateness:+.2f}"
+            )
+            L.append(
+                f"| {i} | {ex.plan.map_name or 'none'} | {twin} | {th.check.exact_arrival:.2f} | "
+                f"{late} | {e_th:.2f} | {ex.check.exact_arrival:.2f} "
+                f"({'on time' if ex.check.on_time else ex.check.verdict().split(' (')[0]}) | "
+                f"{e_ex:.2f} | {e_ex - e_th:+.2f} | {100 * (e_ex - e_th) / abs(e_th):+.1f} | "
+                f"{ex.plan.objective_MJ - o_th:+.2f} |"
+            )
+    L += [
+        "",
+        "Δ = exact-time plan minus thesis-model plan; Δ objective compares energy + comfort, "
+        "both with the simulator's energy.",
+    ]
+    return L
 
 
 def reproduce(
@@ -217,6 +341,7 @@ def reproduce(
     routes: list[int] | None = None,
     time_limit: float | None = 60.0,
     literal: bool = True,
+    exact: bool = True,
     figures: bool = True,
 ) -> Path:
     """Run the case study and write ``out/report.md`` (and the figures); returns the path."""
@@ -226,12 +351,18 @@ def reproduce(
         raise ValueError(f"thesis routes are 1..6, got {bad}")
     folder = Path(out)
     folder.mkdir(parents=True, exist_ok=True)
-    runs = run_case_study(routes, time_limit=time_limit, literal=literal)
+    runs = run_case_study(routes, time_limit=time_limit, literal=literal, exact=exact)
     figs: dict[int, str] = {}
     if figures:
         for i in routes:
             name = f"route-{i}.png"
-            six_panel(runs[(i, "limetime")].check, folder / name, runs[(i, "literature")].check)
+            twin = runs.get((i, EXACT_MAP))
+            six_panel(
+                runs[(i, "limetime")].check,
+                folder / name,
+                runs[(i, "literature")].check,
+                exact=None if twin is None else twin.check,
+            )
             figs[i] = name
     path = folder / "report.md"
     path.write_text(render(runs, routes, figs))

@@ -163,7 +163,8 @@ def solve(
         formulation: A name in :data:`expert.FORMULATIONS` (``literature``,
             ``limetime-literal``, ``limetime``, …).
         **options: ``deadline`` (``"equal"`` as the thesis, or ``"max"``), ``comfort`` (λ,
-            default 500), ``pwa_regions`` (``None``: Tables 7/8; an int n: least-squares tables
+            default :func:`~expert.problem.default_comfort`: 500 for the thesis vehicle, 0
+            otherwise), ``pwa_regions`` (``None``: Tables 7/8; an int n: least-squares tables
             with n regions; or :class:`~expert.pwa.PwaTables`), ``valid_cuts`` (default True),
             ``trip_time`` [s], ``v0`` / ``v_end`` [m/s] (override the route's), and the solver
             controls ``time_limit`` [s], ``mip_rel_gap``, ``threads``, ``random_seed``,

@@ -33,7 +33,7 @@ def test_round_trip_without_map(tmp_path) -> None:
 
 
 def test_lp_file_names_every_block(tmp_path, toy, two_segments) -> None:
-    problem, _ = make_problem(two_segments, toy, "thesis-table9")
+    problem, _ = make_problem(two_segments, toy, "thesis-table9", comfort=500.0)
     h = build_limetime(problem).model.to_highs()
     h.writeModel(str(tmp_path / "plan.lp"))
     text = (tmp_path / "plan.lp").read_text()

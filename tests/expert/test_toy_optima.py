@@ -19,7 +19,7 @@ def test_one_segment_literature(toy, one_segment) -> None:
 
 def test_two_segments_literature(toy, two_segments) -> None:
     """E1 = 100 forced by the deadline; u = (11 000, −9000) N; 2 MJ + comfort 10 MJ."""
-    plan = solve(two_segments, toy)
+    plan = solve(two_segments, toy, comfort=500.0)  # λ of the hand computation
     assert plan.E[1] == pytest.approx(100.0, rel=1e-7)
     assert plan.forces == pytest.approx([11_000.0, -9_000.0], rel=1e-7)
     assert plan.energy_MJ == pytest.approx(2.0, rel=1e-6)
@@ -33,7 +33,7 @@ def test_two_segments_with_table9(toy, two_segments, formulation: str) -> None:
     """Cells by hand: |TRQ| = 0.15 |u| < 15 000 N·m; the mean PWA speed of both segments is
     (g(0) + g(100))/2 = (1.306 + 12.146)/2 = 6.726 m/s → 428 rpm, column 0. Traction row
     [0, 15000) × column 0 has η = 0.85 (battery 11 MJ / 0.85); braking returns 0.85 · 9 MJ."""
-    plan = solve(two_segments, toy, "thesis-table9", formulation=formulation)
+    plan = solve(two_segments, toy, "thesis-table9", formulation=formulation, comfort=500.0)
     assert plan.optimal
     assert plan.cell.tolist() == [[1, 0], [0, 0]]
     battery = 11.0 / 0.85 - 9.0 * 0.85
