@@ -1,0 +1,299 @@
+"""``limetime train | evaluate | imitate | demos | results`` (registered by
+:mod:`limetime_env.cli`). Thin: parse, build the typed arguments, call the library."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+ALGO_CHOICES = ("a2c", "ddpg", "ppo", "sac", "td3", "tqc")
+
+
+def register(sub: Any) -> None:
+    """Add the agents' sub-commands to the ``limetime`` parser."""
+    _register_train(sub)
+    _register_evaluate(sub)
+    _register_imitate(sub)
+    _register_demos(sub)
+    _register_results(sub)
+
+
+def _env_options(p: argparse.ArgumentParser, route_default: str | None = "thesis-1") -> None:
+    p.add_argument("--vehicle", default="thesis", help="vehicle preset (default: thesis)")
+    p.add_argument(
+        "--map",
+        default="thesis-table9",
+        help="efficiency map preset or CSV; 'none' for the literature energy "
+        "(default: thesis-table9)",
+    )
+    p.add_argument(
+        "--env-kwarg",
+        action="append",
+        default=[],
+        metavar="KEY=JSON",
+        help="extra gym.make argument, e.g. lookahead=3 (repeatable)",
+    )
+
+
+def _env_kwargs(items: list[str]) -> dict[str, Any]:
+    out = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        if not sep:
+            raise ValueError(f"--env-kwarg {item!r} must read KEY=JSON")
+        out[key] = json.loads(text)
+    return out
+
+
+def _map(name: str) -> str | None:
+    return None if name.lower() == "none" else name
+
+
+# ---------------------------------------------------------------------------- train
+def _register_train(sub: Any) -> None:
+    p = sub.add_parser("train", help="train an SB3 agent on LiMETIME-v0 into a run folder")
+    p.add_argument("--algo", choices=ALGO_CHOICES, help="algorithm")
+    p.add_argument("--route", default="thesis-1", help="route name, JSON path, or 'random'")
+    p.add_argument("--timesteps", type=int, help="budget (default: n_timesteps of the YAML)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--n-envs", type=int, help="parallel envs (default: n_envs of the YAML)")
+    p.add_argument("--out", help="run folder (default: runs/<algo>-<route>-s<seed>)")
+    _env_options(p)
+    p.add_argument("--init-from", help="run folder whose policy weights start this run")
+    p.add_argument(
+        "--hyperparams",
+        action="append",
+        default=[],
+        metavar="KEY=YAML",
+        help="override a hyperparameter, e.g. n_steps=32 or policy_kwargs.net_arch=[8] "
+        "(repeatable)",
+    )
+    p.add_argument("--vec-env", choices=("dummy", "subproc"), default="dummy")
+    p.add_argument("--eval-freq", type=int, default=20_000, help="env steps between evaluations")
+    p.add_argument("--eval-episodes", type=int, default=1)
+    p.add_argument("--eval-route", action="append", help="evaluation route (repeatable)")
+    p.add_argument("--max-minutes", type=float, help="stop after this wall time")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-expert", action="store_true", help="evaluate without the expert gap")
+    p.add_argument("--from-run", help="rerun the arguments stored in this run folder")
+    p.set_defaults(func=cmd_train)
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    """``limetime train``."""
+    from agents.hyperparams import parse_overrides
+    from agents.train import TrainArgs, train
+
+    if args.from_run:
+        changes = {"out": args.out} if args.out else {}
+        targs = TrainArgs.from_run(args.from_run, **changes)
+    else:
+        if not args.algo:
+            raise ValueError("--algo is required (or --from-run DIR)")
+        out = args.out or f"runs/{args.algo}-{args.route.replace(':', '_')}-s{args.seed}"
+        targs = TrainArgs(
+            algo=args.algo,
+            out=out,
+            route=args.route,
+            vehicle=args.vehicle,
+            efficiency_map=_map(args.map),
+            timesteps=args.timesteps,
+            seed=args.seed,
+            n_envs=args.n_envs,
+            hyperparams=parse_overrides(args.hyperparams),
+            init_from=args.init_from,
+            vec_env=args.vec_env,
+            eval_freq=args.eval_freq,
+            eval_episodes=args.eval_episodes,
+            eval_routes=tuple(args.eval_route) if args.eval_route else None,
+            max_minutes=args.max_minutes,
+            progress=not args.no_progress,
+            env_kwargs=_env_kwargs(args.env_kwarg),
+            expert_reference=not args.no_expert,
+        )
+    run_dir = train(targs, argv=["limetime", *sys.argv[1:]])
+    summary = json.loads((run_dir / "summary.json").read_text())
+    print(
+        f"{run_dir}: objective {_fmt(summary['objective_MJ'], ' MJ')}, gap "
+        f"{_fmt(summary['gap_pct'], ' %')}, on time {summary['on_time_rate']:.0%}, "
+        f"{summary['timesteps']} steps in {summary['train_wall_s']:.0f} s"
+    )
+    return 0
+
+
+# ---------------------------------------------------------------------------- evaluate
+def _register_evaluate(sub: Any) -> None:
+    p = sub.add_parser(
+        "evaluate", help="score models, the expert and baselines against the exact expert"
+    )
+    p.add_argument(
+        "--model",
+        action="append",
+        required=True,
+        help="expert | plan | plan:FILE | baseline:rule | RUN_DIR | RUN_DIR/best (repeatable)",
+    )
+    p.add_argument("--route", action="append", help="route (repeatable; default thesis-1)")
+    p.add_argument("--episodes", type=int, default=1, help="episodes per route")
+    _env_options(p)
+    p.add_argument("--json", action="store_true", help="print the summaries as JSON")
+    p.add_argument(
+        "--figure",
+        help="PNG of the speed profiles (default with several models: speed_profiles.png)",
+    )
+    p.add_argument("--no-expert", action="store_true", help="skip the expert comparison")
+    p.set_defaults(func=cmd_evaluate)
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    """``limetime evaluate``."""
+    from agents.drivers import load_driver
+    from agents.envs import EnvConfig
+    from agents.evaluate import ExpertReferences, evaluate_on_routes
+    from agents.report import comparison_table, speed_profile_figure
+
+    routes = args.route or ["thesis-1"]
+    config = EnvConfig(routes[0], args.vehicle, _map(args.map), _env_kwargs(args.env_kwarg))
+    refs = None if args.no_expert else ExpertReferences(config)
+    evaluations = []
+    for spec in args.model:
+        driver = load_driver(spec, config)
+        evaluations.append(
+            evaluate_on_routes(driver, config, routes, refs, args.episodes, name=spec)
+        )
+    summaries = [e.summary() for e in evaluations]
+    if args.json:
+        print(
+            json.dumps(summaries if len(summaries) > 1 else summaries[0], indent=1, default=float)
+        )
+    else:
+        print(comparison_table(summaries))
+    figure = args.figure or ("speed_profiles.png" if len(args.model) > 1 else None)
+    if figure:
+        speed_profile_figure(evaluations, config, routes[0], refs, figure)
+        print(f"figure: {figure}", file=sys.stderr if args.json else sys.stdout)
+    return 0
+
+
+# ---------------------------------------------------------------------------- imitate
+def _register_imitate(sub: Any) -> None:
+    p = sub.add_parser("imitate", help="behaviour cloning (+ DAgger) from the exact expert")
+    p.add_argument(
+        "--algo",
+        choices=("ppo", "sac", "a2c", "td3", "ddpg", "tqc"),
+        default="ppo",
+        help="SB3 policy class to clone into (default: ppo)",
+    )
+    p.add_argument("--route", default="thesis-1", help="route name or 'random'")
+    _env_options(p)
+    p.add_argument("--episodes", type=int, default=20, help="expert demonstration episodes")
+    p.add_argument("--random-starts", action="store_true", help="start demos at random states")
+    p.add_argument("--dagger", type=int, default=0, metavar="ROUNDS", help="DAgger rounds")
+    p.add_argument("--dagger-episodes", type=int, default=10, help="learner episodes per round")
+    p.add_argument("--epochs", type=int, default=1000)
+    p.add_argument("--loss", choices=("mse", "nll"), default="mse")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--hyperparams", action="append", default=[], metavar="KEY=YAML")
+    p.add_argument("--out", required=True, help="run folder of the clone")
+    p.set_defaults(func=cmd_imitate)
+
+
+def cmd_imitate(args: argparse.Namespace) -> int:
+    """``limetime imitate``."""
+    from agents.hyperparams import parse_overrides
+    from agents.pipeline import ImitationArgs, imitate
+
+    run_dir = imitate(
+        ImitationArgs(
+            algo=args.algo,
+            route=args.route,
+            vehicle=args.vehicle,
+            efficiency_map=_map(args.map),
+            env_kwargs=_env_kwargs(args.env_kwarg),
+            episodes=args.episodes,
+            random_starts=args.random_starts,
+            dagger_rounds=args.dagger,
+            dagger_episodes=args.dagger_episodes,
+            epochs=args.epochs,
+            loss=args.loss,
+            seed=args.seed,
+            hyperparams=parse_overrides(args.hyperparams),
+            out=args.out,
+        )
+    )
+    print(f"clone written to {run_dir}")
+    return 0
+
+
+# ---------------------------------------------------------------------------- demos
+def _register_demos(sub: Any) -> None:
+    p = sub.add_parser("demos", help="record closed-loop expert demonstrations (npz / Minari)")
+    p.add_argument("--route", default="thesis-1")
+    _env_options(p)
+    p.add_argument("--episodes", type=int, default=10)
+    p.add_argument("--random-starts", action="store_true")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", help="write the pairs to this .npz file")
+    p.add_argument(
+        "--minari",
+        metavar="DATASET_ID",
+        help="also export a Minari dataset, e.g. limetime/thesis-1/expert-v0",
+    )
+    p.set_defaults(func=cmd_demos)
+
+
+def cmd_demos(args: argparse.Namespace) -> int:
+    """``limetime demos``."""
+    from agents.demonstrations import collect_demonstrations, export_minari
+    from agents.drivers import PlanOnceExpert
+    from agents.envs import EnvConfig
+    from agents.pipeline import expert_start_sampler
+
+    config = EnvConfig(args.route, args.vehicle, _map(args.map), _env_kwargs(args.env_kwarg))
+    expert = PlanOnceExpert(config.vehicle_obj(), config.map_obj())
+    starts = expert_start_sampler(config) if args.random_starts else None
+    demos = collect_demonstrations(expert, config, args.episodes, args.seed, starts)
+    print(f"{len(demos)} pairs from {demos.n_episodes} episodes")
+    if args.out:
+        demos.save(args.out)
+        print(f"written to {args.out}")
+    if args.minari:
+        path = export_minari(
+            expert,
+            args.minari,
+            args.episodes,
+            args.route,
+            args.vehicle,
+            _map(args.map),
+            args.seed,
+        )
+        print(f"Minari dataset {args.minari} at {path}")
+    return 0
+
+
+# ---------------------------------------------------------------------------- results
+def _register_results(sub: Any) -> None:
+    p = sub.add_parser("results", help="reproduce the agents' headline results (issue 6)")
+    p.add_argument("--out", default="results", help="output folder (default: results)")
+    p.add_argument("--quick", action="store_true", help="tiny budgets (a smoke run)")
+    p.add_argument(
+        "--only",
+        action="append",
+        choices=("rl", "imitation", "random"),
+        help="run only these parts (repeatable)",
+    )
+    p.set_defaults(func=cmd_results)
+
+
+def cmd_results(args: argparse.Namespace) -> int:
+    """``limetime results``."""
+    from agents.results import run_results
+
+    run_results(Path(args.out), quick=args.quick, only=args.only)
+    return 0
+
+
+def _fmt(x: float | None, unit: str = "") -> str:
+    return "n/a" if x is None else f"{x:.2f}{unit}"

@@ -1,0 +1,260 @@
+"""Environment construction for training and evaluation: one :class:`EnvConfig`, one rule.
+
+A route is named as everywhere in the project (:func:`limetime_env.resolve_route`: a preset such
+as ``thesis-1``, ``ttobench:<id>`` or a JSON file) or as ``random`` (``random:<seed>`` for a
+fixed sampler seed): a :class:`RouteMixture` of the environment's ``RandomRouteSampler`` that
+draws a new route at every reset. ``--map none`` gives the literature energy (no map).
+
+Vectorisation. :func:`make_vec` builds a ``DummyVecEnv`` unless told otherwise: one environment
+step takes ~10 µs, so SubprocVecEnv's inter-process round trip (~100–600 µs per step) costs far
+more than it parallelises on 2 cores. Measured with :func:`measure_vec_envs`
+(``python -m agents.envs``: thesis route 1, Table 9 map, random actions, steps per second summed
+over the envs, Monitor wrapper included), on this 2-core machine while it was shared:
+
+=========== ========== ========== ========== ==========
+vec env      1 env      2 envs     4 envs     8 envs
+=========== ========== ========== ========== ==========
+dummy        11 000     12 400     14 800     13 700
+subproc       4 800      3 800      4 500      5 900
+=========== ========== ========== ========== ==========
+
+(load average ~3; a second run at load ~5 gave dummy 11 900 / 12 300 / 6 500 / 11 000 and
+subproc 1 500 / 2 200 / 3 300 / 5 300; ``benchmarks/bench_agents.py`` on a quieter machine:
+dummy 17 400 (1) / 21 900 (4) / 26 900 (8), subproc 3 600 / 3 400 / 5 300). DummyVecEnv is
+2–8× faster at every size, so it is the default; ``--vec-env subproc`` remains available
+for expensive environments (e.g. TTOBench vehicles without a closed form).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
+
+from agents.hyperparams import ENV_ID
+from limetime_env.efficiency_map import EfficiencyMap
+from limetime_env.route import Route, resolve_route
+from limetime_env.vehicle import Vehicle
+
+RANDOM = "random"
+"""Route name that selects the random-route sampler."""
+
+VEC_ENV_CLASSES: dict[str, type[VecEnv]] = {"dummy": DummyVecEnv, "subproc": SubprocVecEnv}
+"""``--vec-env`` choices."""
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Everything needed to build the environment of a run.
+
+    Attributes:
+        route: Route name (see the module docstring) or ``random``/``random:<seed>``.
+        vehicle: Vehicle preset name (``thesis``, ``gpops-virm6``, ``ttobench:<id>``).
+        efficiency_map: Map preset or CSV path; ``None`` for the literature energy.
+        env_kwargs: Further keyword arguments of ``gym.make("LiMETIME-v0", ...)``.
+    """
+
+    route: str = "thesis-1"
+    vehicle: str = "thesis"
+    efficiency_map: str | None = "thesis-table9"
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def is_random(self) -> bool:
+        """Whether the route is drawn at random at each reset."""
+        return self.route == RANDOM or self.route.startswith(RANDOM + ":")
+
+    def vehicle_obj(self) -> Vehicle:
+        """The :class:`Vehicle`."""
+        return Vehicle.preset(self.vehicle)
+
+    def map_obj(self) -> EfficiencyMap | None:
+        """The :class:`EfficiencyMap`, or ``None``."""
+        return None if self.efficiency_map is None else EfficiencyMap.load(self.efficiency_map)
+
+    def route_obj(self) -> Route:
+        """The fixed :class:`Route` (not for random routes)."""
+        if self.is_random:
+            raise ValueError("a random-route config has no fixed route; call sampler() instead")
+        return resolve_route(self.route)
+
+    def sampler(self, seed: int | None = None) -> RouteMixture:
+        """The random-route sampler (``random:<seed>`` fixes its seed; else ``seed``, and
+        ``None`` draws from the environment's ``np_random``)."""
+        _, _, text = self.route.partition(":")
+        return RouteMixture(seed=int(text) if text else seed)
+
+    def with_route(self, route: str) -> EnvConfig:
+        """The same config on another route."""
+        return EnvConfig(route, self.vehicle, self.efficiency_map, dict(self.env_kwargs))
+
+    def make(self, seed: int | None = None, route: Route | None = None) -> gym.Env:
+        """A single environment (``route`` overrides the configured one)."""
+        import limetime_env.envs  # noqa: F401  (registers LiMETIME-v0)
+
+        if route is None:
+            route = self.sampler(seed) if self.is_random else self.route_obj()
+        env = gym.make(
+            ENV_ID,
+            route=route,
+            vehicle=self.vehicle_obj(),
+            efficiency_map=self.map_obj(),
+            **self.env_kwargs,
+        )
+        if seed is not None:
+            env.reset(seed=seed)
+            env.action_space.seed(seed)
+        return env
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON/YAML-ready."""
+        return {
+            "route": self.route,
+            "vehicle": self.vehicle,
+            "efficiency_map": self.efficiency_map,
+            "env_kwargs": dict(self.env_kwargs),
+        }
+
+
+class RouteMixture:
+    """Random routes for generalist drivers: :class:`RandomRouteSampler` s that differ in their
+    control-interval length, one drawn per route.
+
+    The environment's sampler draws from one interval length and from deadlines of 1.1–1.5
+    times the minimum running time; a driver meant for any line must also see shorter and
+    longer intervals, tight and slack timetables (5 % to 140 % running-time supplement), and
+    lines whose limit is the train's own maximum speed (180 km/h). The ranges
+    (:data:`MIXTURE_RANGES`) were set wide enough to contain the thesis routes' deadline
+    factors (1.08–1.96 of the minimum running time) and interval lengths (400–750 m); no
+    thesis route itself, nor its grade profile, is ever drawn or used for training.
+
+    Args:
+        seed: Seed of an own generator (same routes whatever the environment's seed), or
+            ``None`` to draw from the generator the environment passes.
+    """
+
+    def __init__(self, seed: int | None = None) -> None:
+        from limetime_env.envs import RandomRouteSampler
+
+        r = MIXTURE_RANGES
+        self.samplers = tuple(
+            RandomRouteSampler(
+                length_range=r["length_range"],
+                interval_length=ds,
+                gradient_std=r["gradient_std"],
+                max_gradient=r["max_gradient"],
+                speed_limits_kmh=r["speed_limits_kmh"],
+                time_factor_range=r["time_factor_range"],
+            )
+            for ds in r["interval_lengths"]
+        )
+        self.seed = seed
+        self._rng = None if seed is None else np.random.default_rng(seed)
+
+    def __repr__(self) -> str:
+        return f"RouteMixture(seed={self.seed})"
+
+    def __call__(self, np_random: np.random.Generator, vehicle: Vehicle | None = None) -> Route:
+        """A new random route."""
+        rng = self._rng if self._rng is not None else np_random
+        sampler = self.samplers[int(rng.integers(len(self.samplers)))]
+        return sampler(rng, vehicle)
+
+
+MIXTURE_RANGES: dict[str, Any] = {
+    "length_range": (5_000.0, 16_000.0),
+    "interval_lengths": (400.0, 500.0, 600.0, 750.0),
+    "gradient_std": 0.004,
+    "max_gradient": 0.012,
+    "speed_limits_kmh": (80.0, 100.0, 120.0, 140.0, 160.0, 180.0),
+    "time_factor_range": (1.05, 2.4),
+}
+"""Ranges of :class:`RouteMixture` (lengths [m], interval lengths [m], gradients [-], limits
+[km/h], deadline over minimum running time [-])."""
+
+
+def make_vec(
+    config: EnvConfig,
+    n_envs: int,
+    seed: int,
+    vec_env: str = "dummy",
+    incremental_action: Any = None,
+    time_pressure: bool = False,
+) -> VecEnv:
+    """``n_envs`` monitored copies of the environment, seeded ``seed, seed+1, …``
+    (wrapped in :class:`agents.features.TimePressure` and
+    :class:`agents.wrappers.IncrementalAction` when asked).
+
+    Raises:
+        ValueError: Unknown ``vec_env`` kind.
+    """
+    if vec_env not in VEC_ENV_CLASSES:
+        raise ValueError(f"vec_env {vec_env!r} is not one of {sorted(VEC_ENV_CLASSES)}")
+    factory = _Factory(config)
+    from agents.wrappers import ActionMap
+
+    wrap = _Wrap(ActionMap.of(incremental_action), bool(time_pressure))
+    return make_vec_env(
+        factory, n_envs=n_envs, seed=seed, vec_env_cls=VEC_ENV_CLASSES[vec_env], wrapper_class=wrap
+    )
+
+
+@dataclass
+class _Wrap:
+    """The agent-side wrappers of a run (picklable, for SubprocVecEnv)."""
+
+    mapping: Any
+    time_pressure: bool
+
+    def __call__(self, env: gym.Env) -> gym.Env:
+        if self.time_pressure:
+            from agents.features import TimePressure
+
+            env = TimePressure(env)
+        if self.mapping is not None:
+            from agents.wrappers import IncrementalAction
+
+            env = IncrementalAction(env, self.mapping.scale, self.mapping.deadzone)
+        return env
+
+
+@dataclass
+class _Factory:
+    """Picklable ``env_id`` callable for ``make_vec_env`` (SubprocVecEnv needs pickling)."""
+
+    config: EnvConfig
+
+    def __call__(self, **kwargs: Any) -> gym.Env:
+        return self.config.make()
+
+
+def measure_vec_envs(
+    config: EnvConfig, n_envs_list: tuple[int, ...] = (1, 4, 8), steps: int = 2000
+) -> list[dict[str, Any]]:
+    """Environment steps per second (summed over envs) of DummyVecEnv and SubprocVecEnv."""
+    rows = []
+    for kind in VEC_ENV_CLASSES:
+        for n in n_envs_list:
+            venv = make_vec(config, n, seed=0, vec_env=kind)
+            rng = np.random.default_rng(0)
+            venv.reset()
+            start = time.perf_counter()
+            for _ in range(steps // n):
+                venv.step(rng.uniform(-1, 1, (n, 1)).astype(np.float32))
+            rate = (steps // n) * n / (time.perf_counter() - start)
+            venv.close()
+            rows.append({"vec_env": kind, "n_envs": n, "steps_per_s": round(rate)})
+    return rows
+
+
+if __name__ == "__main__":
+    import torch
+
+    torch.set_num_threads(1)
+    for row in measure_vec_envs(EnvConfig()):
+        print(f"{row['vec_env']:>8} n_envs={row['n_envs']:>2} {row['steps_per_s']:>8} steps/s")

@@ -1,0 +1,132 @@
+"""Force arithmetic shared by the baselines: actions ↔ forces, forces that reach a speed.
+
+Pure functions over a :class:`~limetime_env.simulator.IntervalStepper` (the simulator's own
+exact interval step), no Gym. The environment's action is a fraction of the force available
+at the speed the interval starts with (issue 3): ``a > 0`` → ``a · traction_force_limit(v0)``,
+``a < 0`` → ``a · brake_force_limit(v0)``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from limetime_env.envs import rules
+from limetime_env.envs.rules import ForceEnvelope
+from limetime_env.simulator import IntervalStepper
+from limetime_env.vehicle import Vehicle
+
+BISECTION_STEPS = 48
+"""Bisection steps on a force range of ~1 MN: resolution ~4e-9 N."""
+
+CURVE_MARGIN = 1e-6
+"""Relative margin below the braking curve: a float32 action is exact to ~6e-8 of the force,
+which moves the end energy by ~1e-5 J/kg; aiming 1e-6 (relative) lower keeps full braking able
+to meet every later bound."""
+
+
+def available_forces(vehicle: Vehicle, v: float) -> tuple[float, float]:
+    """``(traction, braking)`` force available at speed ``v`` [N], both positive (the
+    environment's :class:`~limetime_env.envs.rules.ForceEnvelope`)."""
+    env = ForceEnvelope.of(vehicle)
+    return env.traction(v), env.braking(v)
+
+
+def force_to_action(vehicle: Vehicle, v: float, force: float) -> float:
+    """The action in ``[-1, 1]`` that commands ``force`` [N] at speed ``v`` [m/s] (clipped;
+    the environment's :func:`~limetime_env.envs.rules.force_to_action`)."""
+    a = rules.force_to_action(float(force), float(v), ForceEnvelope.of(vehicle))
+    return float(np.clip(a, -1.0, 1.0))
+
+
+def end_energy(stepper: IntervalStepper, i: int, E0: float, u: float) -> float:
+    """Energy per mass [J/kg] at the end of interval ``i``; a stall gives the negative
+    distance short of the end (so the value stays monotone in ``u`` and in ``E0``)."""
+    res = stepper.step(i, E0, u)
+    if res.stalled:
+        return -(stepper.lengths[i] - res.distance)
+    return res.E1
+
+
+def force_to_reach(
+    stepper: IntervalStepper, i: int, E0: float, E1: float, u_lo: float, u_hi: float
+) -> float:
+    """The constant force in ``[u_lo, u_hi]`` that ends interval ``i`` at energy ``E1``.
+
+    The end energy grows with the force, so bisection; a target out of reach gives the bound
+    that comes closest.
+    """
+    if end_energy(stepper, i, E0, u_hi) <= E1:
+        return u_hi
+    if end_energy(stepper, i, E0, u_lo) >= E1:
+        return u_lo
+    lo, hi = u_lo, u_hi
+    for _ in range(BISECTION_STEPS):
+        mid = 0.5 * (lo + hi)
+        if end_energy(stepper, i, E0, mid) < E1:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+def braking_curve(stepper: IntervalStepper, e_end: float) -> np.ndarray:
+    """Largest node energies [J/kg] from which full braking keeps every later speed limit and
+    reaches the end with at most ``e_end`` (the classic braking curve, per node).
+
+    Node ``k`` is capped by the limits of both adjacent intervals and the vehicle's maximum
+    speed; going backwards, node ``k`` may hold no more energy than full braking over interval
+    ``k`` can bring down to the cap of node ``k + 1``.
+    """
+    n = stepper.n
+    limits = np.asarray(stepper.limits)
+    node_cap = np.empty(n + 1)
+    node_cap[0] = 0.5 * limits[0] ** 2
+    node_cap[n] = min(0.5 * limits[-1] ** 2, e_end)
+    node_cap[1:n] = 0.5 * np.minimum(limits[:-1], limits[1:]) ** 2
+    cap = node_cap.copy()
+    vehicle = stepper.vehicle
+    for k in range(n - 1, -1, -1):
+        target = cap[k + 1]
+        hi = node_cap[k]
+        brake = -float(vehicle.brake_force_limit(math.sqrt(2.0 * hi)))
+        if end_energy(stepper, k, hi, brake) <= target:
+            continue
+        lo = 0.0
+        for _ in range(BISECTION_STEPS):
+            mid = 0.5 * (lo + hi)
+            u = -float(vehicle.brake_force_limit(math.sqrt(2.0 * mid)))
+            if end_energy(stepper, k, mid, u) <= target:
+                lo = mid
+            else:
+                hi = mid
+        cap[k] = lo * (1.0 - CURVE_MARGIN)
+    return cap
+
+
+def stop_action(env: Any, info: dict[str, Any]) -> float | None:
+    """In the last interval, the action that brings the train to ``v_end`` exactly at the
+    stopping point (the environment's own stop rule); ``None`` elsewhere.
+
+    Braking more than this stops the train short of the platform, which the environment
+    scores as a stall; braking less is corrected by its stop protection. Learned drivers use
+    it as a floor in the last interval (:class:`agents.drivers.SB3Driver`).
+    """
+    base = env.unwrapped
+    course = base.course
+    i = int(info["interval"])
+    if course is None or i != course.n - 1:
+        return None
+    E0 = float(info["E"])
+    target = course.targets[i]
+    if course.closed_form:
+        u = rules.closed_form_force(
+            E0, target, course.c0[i], course.c2[i], course.m_rho, course.lengths[i]
+        )
+    else:
+        v = math.sqrt(2.0 * E0)
+        traction, braking = available_forces(base.vehicle, v)
+        u = force_to_reach(course.stepper, i, E0, target, -braking, traction)
+    return float(np.clip(base.force_to_action(u, math.sqrt(2.0 * E0)), -1.0, 1.0))

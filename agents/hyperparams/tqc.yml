@@ -1,0 +1,40 @@
+# TQC (sb3-contrib) hyperparameters (RL Zoo style): see ppo.yml for the conventions.
+default:
+  policy: MlpPolicy
+  n_envs: 1
+  buffer_size: 1000000
+  learning_starts: 1000
+  batch_size: 256
+  gamma: 0.99
+  tau: 0.005
+  learning_rate: 3.0e-4
+  train_freq: 1
+  gradient_steps: 1
+  ent_coef: auto
+  policy_kwargs:
+    net_arch: [256, 256]
+
+LiMETIME-v0:
+  n_timesteps: 1.0e5
+  n_envs: 1
+  buffer_size: 200000
+  learning_starts: 1000
+  batch_size: 256
+  gamma: 1.0
+  tau: 0.01
+  learning_rate: 1.0e-3
+  train_freq: 1
+  gradient_steps: 1
+  ent_coef: auto
+  top_quantiles_to_drop_per_net: 2
+  env_kwargs:           # training reward shaping only (evaluation uses the env defaults):
+    reward_weights:     # stall x10: with the default (100 MJ/km) PPO learned to stall at
+      stall: 1000.0     # once, as -1100 MJ beat the late trips of an untrained policy
+  normalize:
+    norm_obs: false
+    norm_reward: true
+    gamma: 1.0
+  policy_kwargs:
+    net_arch: [64, 64]
+    n_critics: 2
+    n_quantiles: 25

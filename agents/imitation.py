@@ -1,0 +1,334 @@
+"""Behaviour cloning and DAgger into SB3 policies, in plain torch.
+
+(The ``imitation`` library cannot be installed beside gymnasium 1.x, so these are written
+here; they are small on purpose.)
+
+* :func:`behaviour_cloning` fits an SB3 policy's deterministic action to the expert's by mean
+  squared error (``loss="mse"``, any SB3 algorithm: PPO/A2C means, SAC/TQC/TD3/DDPG actors) or
+  maximises the log-likelihood of the expert's action under the policy's Gaussian
+  (``loss="nll"``, PPO/A2C: also fits the action spread).
+* :func:`dagger` (Ross, Gordon & Bagnell, 2011): clone the expert's demonstrations, then
+  repeatedly let the *learner* drive (with a little action noise), have the closed-loop expert
+  label every state it visits, aggregate, and re-fit.
+
+The cloned model is an ordinary SB3 model of the chosen algorithm, saved as a run folder
+(``model.zip`` + ``args.json``), so ``limetime evaluate --model DIR`` scores it and
+``limetime train --init-from DIR`` fine-tunes it with PPO or SAC.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+import warnings
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import yaml
+
+from agents.demonstrations import Demonstrations, collect_demonstrations, learner_states
+from agents.drivers import Driver, SB3Driver
+from agents.envs import EnvConfig
+from agents.hyperparams import ALGOS, ENV_ID, algo_kwargs, load_hyperparams
+from agents.wrappers import ActionMap
+
+
+@dataclass(frozen=True)
+class BCConfig:
+    """Supervised fit settings.
+
+    Attributes:
+        epochs: Passes over the data.
+        batch_size: Minibatch size.
+        learning_rate: Adam step size at the start (cosine decay to 1 % of it).
+        loss: ``mse`` on the deterministic action, or ``nll`` (Gaussian policies only).
+        seed: Torch seed of the minibatch order.
+    """
+
+    epochs: int = 1000
+    batch_size: int = 64
+    learning_rate: float = 1e-3
+    loss: str = "mse"
+    seed: int = 0
+
+
+def new_model(
+    algo: str, config: EnvConfig, hyperparams: dict[str, Any] | None = None, seed: int = 0
+) -> Any:
+    """An untrained SB3 model of ``algo`` with the run hyperparameters, on one environment."""
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    params = load_hyperparams(algo, ENV_ID, hyperparams)
+    if params.get("time_pressure"):
+        from agents.features import TimePressure
+
+        env = DummyVecEnv([lambda: TimePressure(config.make())])
+    else:
+        env = DummyVecEnv([config.make])
+    kwargs = algo_kwargs(algo, params, n_actions=int(env.action_space.shape[0]))
+    with warnings.catch_warnings():  # rollout sizes are for training, not for cloning
+        warnings.filterwarnings("ignore", message=".*mini-batch size.*")
+        return ALGOS[algo](params.get("policy", "MlpPolicy"), env, seed=seed, verbose=0, **kwargs)
+
+
+def policy_action(policy: Any, obs: torch.Tensor) -> torch.Tensor:
+    """The deterministic action of an SB3 policy, differentiable, in action units."""
+    return policy._predict(obs, deterministic=True)
+
+
+def targets(demos: Demonstrations, mapping: ActionMap | None) -> np.ndarray:
+    """The policy outputs that reproduce the demonstrated actions: the actions themselves, or
+    for an incremental policy the outputs :meth:`ActionMap.delta` gives from each base."""
+    if mapping is None:
+        return demos.actions
+    out = np.empty_like(demos.actions)
+    for j, (a, b) in enumerate(zip(demos.actions[:, 0], demos.base, strict=True)):
+        out[j, 0] = mapping.delta(None if np.isnan(b) else float(b), float(a))
+    return out
+
+
+def action_error(model: Any, demos: Demonstrations, mapping: ActionMap | None = None) -> float:
+    """Root mean square difference [action units] between the action the model would apply
+    (deterministic, clipped, through ``mapping``) and the demonstrated one."""
+    obs = torch.as_tensor(demos.observations)
+    with torch.no_grad():
+        pred = policy_action(model.policy, obs).clamp(-1.0, 1.0).numpy().reshape(-1)
+    if mapping is not None:
+        pred = np.array(
+            [
+                mapping.absolute(None if np.isnan(b) else float(b), float(d))
+                for d, b in zip(pred, demos.base, strict=True)
+            ]
+        )
+    return float(np.sqrt(np.mean((pred - demos.actions[:, 0]) ** 2)))
+
+
+def behaviour_cloning(
+    model: Any,
+    demos: Demonstrations,
+    cfg: BCConfig | None = None,
+    mapping: ActionMap | None = None,
+) -> list[float]:
+    """Fit ``model.policy`` to ``demos`` in place; returns the loss per epoch.
+
+    Args:
+        model: An SB3 model (its policy is trained).
+        demos: The demonstrations.
+        cfg: Fit settings.
+        mapping: The run's incremental action map, if its policy outputs changes.
+
+    Raises:
+        ValueError: No demonstrations, or ``nll`` for a policy without a Gaussian.
+    """
+    cfg = cfg or BCConfig()
+    if len(demos) == 0:
+        raise ValueError("behaviour cloning needs at least one demonstration, got none")
+    if cfg.loss not in ("mse", "nll"):
+        raise ValueError(f"loss {cfg.loss!r} is not 'mse' or 'nll'")
+    policy = model.policy
+    if cfg.loss == "nll" and not hasattr(policy, "get_distribution"):
+        raise ValueError(f"loss 'nll' needs a Gaussian policy; {type(model).__name__} has none")
+    params = (
+        list(policy.actor.parameters()) if hasattr(policy, "actor") else list(policy.parameters())
+    )
+    optimiser = torch.optim.Adam(params, lr=cfg.learning_rate)
+    n_batches = -(-len(demos) // cfg.batch_size)
+    schedule = torch.optim.lr_scheduler.CosineAnnealingLR(
+        optimiser, T_max=cfg.epochs * n_batches, eta_min=cfg.learning_rate * 1e-2
+    )
+    obs = torch.as_tensor(demos.observations)
+    act = torch.as_tensor(targets(demos, mapping))
+    gen = torch.Generator().manual_seed(cfg.seed)
+    policy.set_training_mode(True)
+    losses = []
+    for _ in range(cfg.epochs):
+        order = torch.randperm(len(obs), generator=gen)
+        total = 0.0
+        for start in range(0, len(obs), cfg.batch_size):
+            idx = order[start : start + cfg.batch_size]
+            if cfg.loss == "mse":
+                pred = policy_action(policy, obs[idx]).reshape(act[idx].shape)
+                loss = torch.mean((pred - act[idx]) ** 2)
+            else:
+                dist = policy.get_distribution(obs[idx])
+                loss = -dist.log_prob(act[idx]).mean()
+            optimiser.zero_grad()
+            loss.backward()
+            optimiser.step()
+            schedule.step()
+            total += float(loss.detach()) * len(idx)
+        losses.append(total / len(obs))
+    policy.set_training_mode(False)
+    return losses
+
+
+@dataclass(frozen=True)
+class DaggerConfig:
+    """DAgger settings.
+
+    Attributes:
+        iterations: Rounds of (learner drives → expert labels → aggregate → re-fit).
+        episodes_per_iteration: Learner episodes per round.
+        action_noise: Gaussian noise on the learner's action while collecting.
+        random_starts: Whether learner episodes also start from random states
+            (``closed_loop`` labelling).
+        labelling: ``closed_loop`` — the labeller labels every state the learner visits
+            (classic DAgger); ``tail`` — at ``states_per_episode`` states the learner visited,
+            the labeller drives from that state to the end and every state of its
+            continuation is labelled (one solve per state with
+            :class:`agents.drivers.PlanOnceExpert`: DAgger for an expensive expert).
+        states_per_episode: Learner states restarted from per episode (``tail``).
+        max_seconds_per_round: Wall-time cap of the labelling in a round.
+        bc: Settings of each re-fit.
+    """
+
+    iterations: int = 5
+    episodes_per_iteration: int = 10
+    action_noise: float = 0.05
+    random_starts: bool = True
+    labelling: str = "closed_loop"
+    states_per_episode: int | None = 5
+    max_seconds_per_round: float | None = None
+    bc: BCConfig = field(default_factory=BCConfig)
+
+
+def dagger(
+    model: Any,
+    expert: Driver,
+    config: EnvConfig,
+    demos: Demonstrations,
+    cfg: DaggerConfig | None = None,
+    start_options: Any = None,
+    seed: int = 0,
+    log: Any = print,
+    mapping: ActionMap | None = None,
+    time_pressure: bool = False,
+) -> tuple[Demonstrations, list[dict[str, Any]]]:
+    """DAgger from initial demonstrations; ``model`` is trained in place.
+
+    Args:
+        model: The learner (an SB3 model).
+        expert: The labeller (``tail`` labelling: a driver that drives from any state).
+        config: Environment config.
+        demos: Initial demonstrations.
+        cfg: DAgger settings.
+        start_options: Random start states for ``closed_loop`` labelling.
+        seed: Seed of the rounds.
+        log: Where progress lines go.
+        mapping: The learner's incremental action map, if any.
+        time_pressure: Whether the learner observes the time pressure (:mod:`agents.features`).
+
+    Returns:
+        The aggregated demonstrations and one history row per round (pairs, action error).
+    """
+    cfg = cfg or DaggerConfig()
+    history = []
+    behaviour_cloning(model, demos, cfg.bc, mapping)
+    history.append(_row(0, model, demos, mapping))
+    log(f"dagger round 0: {len(demos)} pairs, action RMSE {history[-1]['action_rmse']:.4f}")
+    for it in range(1, cfg.iterations + 1):
+        learner = SB3Driver(model, incremental=mapping, time_pressure=time_pressure, name="learner")
+        if cfg.labelling == "tail":
+            states = learner_states(
+                learner,
+                config,
+                cfg.episodes_per_iteration,
+                cfg.states_per_episode,
+                seed=seed + 1000 * it,
+                action_noise=cfg.action_noise,
+            )
+            new = collect_demonstrations(
+                expert,
+                config,
+                0,
+                seed + 1000 * it,
+                start_states=states,
+                max_seconds=cfg.max_seconds_per_round,
+                time_pressure=time_pressure,
+            )
+        elif cfg.labelling == "closed_loop":
+            new = collect_demonstrations(
+                expert,
+                config,
+                cfg.episodes_per_iteration,
+                seed=seed + 1000 * it,
+                start_options=start_options if cfg.random_starts else None,
+                actor=learner,
+                action_noise=cfg.action_noise,
+                max_seconds=cfg.max_seconds_per_round,
+                time_pressure=time_pressure,
+            )
+        else:
+            raise ValueError(f"labelling {cfg.labelling!r} is not 'closed_loop' or 'tail'")
+        demos = demos + new
+        behaviour_cloning(model, demos, cfg.bc, mapping)
+        history.append(_row(it, model, demos, mapping))
+        log(
+            f"dagger round {it}: +{len(new)} pairs → {len(demos)}, "
+            f"action RMSE {history[-1]['action_rmse']:.4f}"
+        )
+    return demos, history
+
+
+def _row(it: int, model: Any, demos: Demonstrations, mapping: ActionMap | None) -> dict[str, Any]:
+    return {
+        "round": it,
+        "pairs": len(demos),
+        "episodes": demos.n_episodes,
+        "action_rmse": action_error(model, demos, mapping),
+        "time": time.time(),
+    }
+
+
+def save_clone(
+    model: Any,
+    out: str | Path,
+    algo: str,
+    config: EnvConfig,
+    method: str,
+    details: dict[str, Any],
+    hyperparams: dict[str, Any] | None = None,
+) -> Path:
+    """Write a cloned model as a run folder (``model.zip``, ``args.json``, ``imitation.json``)."""
+    run_dir = Path(out)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    model.save(run_dir / "model.zip")
+    args = {
+        "algo": algo,
+        "out": str(run_dir),
+        "route": config.route,
+        "vehicle": config.vehicle,
+        "efficiency_map": config.efficiency_map,
+        "hyperparams": dict(hyperparams or {}),
+        "env_kwargs": dict(config.env_kwargs),
+        "timesteps": 0,
+    }
+    (run_dir / "args.json").write_text(json.dumps(args, indent=1))
+    params = load_hyperparams(algo, ENV_ID, hyperparams)
+    (run_dir / "config.yml").write_text(
+        yaml.safe_dump(
+            {
+                "env_id": ENV_ID,
+                "algo": algo,
+                "hyperparams": params,
+                "env": config.to_dict(),
+                "method": method,
+            },
+            sort_keys=False,
+        )
+    )
+    (run_dir / "imitation.json").write_text(
+        json.dumps({"method": method, **details}, indent=1, default=_jsonable)
+    )
+    return run_dir
+
+
+def _jsonable(value: Any) -> Any:
+    if hasattr(value, "__dataclass_fields__"):
+        return asdict(value)
+    if isinstance(value, np.generic):
+        return value.item()
+    return str(value)

@@ -1,0 +1,251 @@
+"""Learning from the expert, end to end: demonstrations → behaviour cloning → DAgger → clone.
+
+Demonstrations are expert episodes from the route start and from random start states near the
+expert's trajectory (:func:`expert_start_sampler`), each solved once (:class:`PlanOnceExpert`).
+DAgger rounds restart the expert from states the learner visited (``labelling="tail"``).
+
+``limetime imitate`` calls :func:`imitate`; ``limetime train --init-from DIR`` then fine-tunes
+the clone with PPO or SAC.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from agents.demonstrations import collect_demonstrations, random_start
+from agents.drivers import PlanOnceExpert
+from agents.envs import EnvConfig
+from agents.evaluate import ExpertReferences
+from agents.hyperparams import ENV_ID, load_hyperparams
+from agents.imitation import (
+    BCConfig,
+    DaggerConfig,
+    action_error,
+    behaviour_cloning,
+    dagger,
+    new_model,
+    save_clone,
+)
+from agents.wrappers import ActionMap
+from limetime_env.route import Route
+
+
+@dataclass(frozen=True)
+class ImitationArgs:
+    """Arguments of ``limetime imitate`` (stored in the clone's ``imitation.json``)."""
+
+    out: str
+    algo: str = "ppo"
+    route: str = "thesis-1"
+    vehicle: str = "thesis"
+    efficiency_map: str | None = "thesis-table9"
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    episodes: int = 20
+    random_starts: bool = True
+    dagger_rounds: int = 0
+    dagger_episodes: int = 10
+    dagger_states: int | None = 5
+    action_noise: float = 0.05
+    start_spread: float = 0.15
+    demo_minutes: float | None = None
+    round_minutes: float | None = None
+    pretrain_episodes: int = 0
+    pretrain_rounds: int = 0
+    pretrain_epochs: int = 100
+    epochs: int = 1000
+    loss: str = "mse"
+    seed: int = 0
+    hyperparams: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def env_config(self) -> EnvConfig:
+        """The environment of the demonstrations."""
+        return EnvConfig(self.route, self.vehicle, self.efficiency_map, dict(self.env_kwargs))
+
+
+def expert_start_sampler(
+    config: EnvConfig, references: ExpertReferences | None = None, spread: float = 0.25
+) -> Callable[[np.random.Generator, Route], dict[str, Any]]:
+    """Random start states around the exact expert's trajectory on each route."""
+    refs = references or ExpertReferences(config)
+
+    def sample(rng: np.random.Generator, route: Route) -> dict[str, Any]:
+        try:
+            ref = refs.get(route)
+        except Exception:  # no expert trajectory: draw around the schedule instead
+            ref = None
+        return random_start(rng, route, ref, spread)
+
+    return sample
+
+
+def imitate(args: ImitationArgs, log: Callable[[str], None] = print) -> Path:
+    """Demonstrations from the closed-loop expert, BC, optional DAgger; writes the clone."""
+    torch.set_num_threads(1)
+    torch.manual_seed(args.seed)
+    config = args.env_config
+    params = load_hyperparams(args.algo, ENV_ID, args.hyperparams)
+    mapping = ActionMap.of(params.get("incremental_action"))
+    pressure = bool(params.get("time_pressure"))
+    expert = PlanOnceExpert(config.vehicle_obj(), config.map_obj())
+    refs = ExpertReferences(config)
+    starts = expert_start_sampler(config, refs, args.start_spread) if args.random_starts else None
+    budget = None if args.demo_minutes is None else 60.0 * args.demo_minutes
+    start = time.perf_counter()
+    # From the route start the expert is deterministic: one episode per fixed route suffices.
+    n_plain = args.episodes if config.is_random else 1
+    demos = collect_demonstrations(
+        expert, config, n_plain, args.seed, None, max_seconds=budget, time_pressure=pressure
+    )
+    if starts is not None:
+        left = None if budget is None else max(budget - (time.perf_counter() - start), 0.0)
+        demos = demos + collect_demonstrations(
+            expert,
+            config,
+            args.episodes,
+            args.seed + 1,
+            starts,
+            max_seconds=left,
+            time_pressure=pressure,
+        )
+    log(
+        f"demonstrations: {len(demos)} pairs, {demos.n_episodes} episodes, "
+        f"{time.perf_counter() - start:.1f} s"
+    )
+    model = new_model(args.algo, config, args.hyperparams, seed=args.seed)
+    bc = BCConfig(epochs=args.epochs, loss=args.loss, seed=args.seed)
+    history: list[dict[str, Any]] = []
+    if args.pretrain_episodes > 0:
+        history.append(pretrain(model, args, mapping, pressure, log))
+    if args.dagger_rounds > 0:
+        cfg = DaggerConfig(
+            iterations=args.dagger_rounds,
+            episodes_per_iteration=args.dagger_episodes,
+            action_noise=args.action_noise,
+            random_starts=args.random_starts,
+            labelling="tail",
+            states_per_episode=args.dagger_states,
+            max_seconds_per_round=None if args.round_minutes is None else 60 * args.round_minutes,
+            bc=bc,
+        )
+        demos, rounds = dagger(
+            model, expert, config, demos, cfg, starts, args.seed, log, mapping, pressure
+        )
+        history += rounds
+    else:
+        losses = behaviour_cloning(model, demos, bc, mapping)
+        history.append(
+            {
+                "round": 0,
+                "pairs": len(demos),
+                "final_loss": losses[-1],
+                "action_rmse": action_error(model, demos, mapping),
+            }
+        )
+        log(f"behaviour cloning: action RMSE {history[-1]['action_rmse']:.4f}")
+    run_dir = save_clone(
+        model,
+        args.out,
+        args.algo,
+        config,
+        method="dagger" if args.dagger_rounds else "bc",
+        details={
+            "args": asdict(args),
+            "history": history,
+            "wall_s": round(time.perf_counter() - start, 2),
+        },
+        hyperparams=args.hyperparams,
+    )
+    demos.save(run_dir / "demonstrations.npz")
+    (run_dir / "command.txt").write_text(_command(args) + "\n")
+    return run_dir
+
+
+def pretrain(
+    model: Any,
+    args: ImitationArgs,
+    mapping: ActionMap | None,
+    pressure: bool,
+    log: Callable[[str], None],
+) -> dict[str, Any]:
+    """Clone the literature-energy expert first (BC + ``pretrain_rounds`` DAgger rounds).
+
+    The exact formulation *without* the map solves in ~0.05 s instead of seconds, so it covers
+    many more routes and learner states; its plans have the same structure (accelerate,
+    cruise, coast, brake, and catch up when late), which the map expert's demonstrations then
+    refine. The map-less plans score 4–7 % worse under the map, so they only pretrain.
+    """
+    start = time.perf_counter()
+    config = args.env_config
+    teacher = PlanOnceExpert(config.vehicle_obj(), None, name="expert (no map)")
+    demos = collect_demonstrations(
+        teacher, config, args.pretrain_episodes, args.seed + 7, time_pressure=pressure
+    )
+    bc = BCConfig(epochs=args.pretrain_epochs, loss=args.loss, seed=args.seed)
+    cfg = DaggerConfig(
+        iterations=args.pretrain_rounds,
+        episodes_per_iteration=max(args.pretrain_episodes // 4, 1),
+        action_noise=args.action_noise,
+        labelling="tail",
+        states_per_episode=args.dagger_states,
+        bc=bc,
+    )
+    demos, _ = dagger(
+        model, teacher, config, demos, cfg, None, args.seed + 7, log, mapping, pressure
+    )
+    row = {
+        "round": "pretrain",
+        "pairs": len(demos),
+        "episodes": demos.n_episodes,
+        "action_rmse": action_error(model, demos, mapping),
+        "wall_s": round(time.perf_counter() - start, 1),
+    }
+    log(
+        f"pretraining on the map-less expert: {len(demos)} pairs, {demos.n_episodes} episodes, "
+        f"action RMSE {row['action_rmse']:.4f}, {row['wall_s']} s"
+    )
+    return row
+
+
+def _command(args: ImitationArgs) -> str:
+    import shlex
+
+    parts = [
+        "limetime",
+        "imitate",
+        "--algo",
+        args.algo,
+        "--route",
+        args.route,
+        "--vehicle",
+        args.vehicle,
+        "--map",
+        args.efficiency_map or "none",
+        "--episodes",
+        str(args.episodes),
+        "--dagger",
+        str(args.dagger_rounds),
+        "--dagger-episodes",
+        str(args.dagger_episodes),
+        "--epochs",
+        str(args.epochs),
+        "--loss",
+        args.loss,
+        "--seed",
+        str(args.seed),
+        "--out",
+        args.out,
+    ]
+    if args.random_starts:
+        parts.append("--random-starts")
+    for key, value in args.hyperparams.items():
+        parts += ["--hyperparams", f"{key}={json.dumps(value)}"]
+    return shlex.join(parts)

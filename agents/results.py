@@ -1,0 +1,360 @@
+"""The agents' headline results (issue 6), reproducible by one command::
+
+    python -m agents.results --out results        # or: limetime results --out results
+
+Three parts, each writing ``<out>/<part>.json`` and its run folders; the command then prints
+one table from every part found in ``<out>`` (so parts may also run separately, e.g. in two
+parallel processes ``--only rl`` and ``--only imitation --only random``, then
+``--only report``; about 15 minutes that way, 30 one after the other):
+
+* ``rl`` — thesis route 1, Table 9 map: PPO trained **from scratch** for at most
+  :data:`RL_MINUTES` minutes of wall time on this machine (torch 1 thread), evaluated with the
+  deterministic policy; the checkpoint kept is the best evaluation during training (all
+  episodes on time first, then the lowest objective) — the run folder also holds the final one.
+* ``imitation`` — behaviour cloning on expert demonstrations (the route start and random
+  start states near the expert's path), then DAgger rounds in which the expert restarts from
+  states the clone visited, on route 1; then PPO fine-tuning of the DAgger clone (2 min).
+* ``random`` — a clone trained on **random routes only** (:class:`agents.envs.RouteMixture`):
+  pretrained on 400 routes of the fast map-less exact expert, then expert demonstrations and
+  DAgger with the map (time-boxed), evaluated on thesis routes 2–6 it never saw; the
+  rule-based driver alongside.
+
+Every number is measured by :func:`agents.evaluate.evaluate_policy` in the environment, with
+the exact expert's replayed plan as yardstick (``gap_pct``). Nothing is tuned on the
+evaluation routes except where stated: the best-checkpoint choice of the ``rl`` and fine-tuning
+runs uses their training route, which is also their evaluation route (a single fixed route is
+the task there); the random-route ranges were widened to contain the deadline factors and
+interval lengths of the thesis routes (:class:`agents.envs.RouteMixture`). Learned drivers
+keep the stop guard of :class:`agents.drivers.SB3Driver` (never brake more in the last
+interval than stopping exactly at the platform needs).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from agents.envs import EnvConfig
+from agents.evaluate import Evaluation, ExpertReferences, evaluate_on_routes
+from agents.report import comparison_table, speed_profile_figure
+
+RL_MINUTES = 14.0
+"""Wall-time cap of the from-scratch RL run [min], evaluations and the expert reference solve
+included (the target allows 15)."""
+
+RL_ALGO = "ppo"
+"""Algorithm of the from-scratch run (SAC/TD3/TQC run ~100 steps/s here, too few in 15 min)."""
+
+RL_TIMESTEPS = 2_000_000
+"""Step budget of the RL run: the linear learning-rate schedule reaches 0 here (~3000 steps/s
+on this machine when it is not shared; the wall-time cap ends the run first otherwise)."""
+
+CLONE_HYPERPARAMS: dict[str, Any] = {
+    "policy_kwargs.net_arch": [256, 256],
+    "policy_kwargs.activation_fn": "relu",
+    "policy_kwargs.log_std_init": -3.0,
+}
+"""The clones' PPO policy: a network BC fits to ~0.006 action RMSE (64×64 tanh: ~0.03), and a
+small action spread (MSE cloning leaves it alone) so that fine-tuning explores near the clone."""
+
+FINETUNE_HYPERPARAMS: dict[str, Any] = {**CLONE_HYPERPARAMS, "learning_rate": 1.0e-4}
+"""PPO fine-tuning of the DAgger clone: the clone's network, a small step."""
+
+THESIS_MAP = "thesis-table9"
+UNSEEN_ROUTES = ("thesis-2", "thesis-3", "thesis-4", "thesis-5", "thesis-6")
+PARTS = ("rl", "imitation", "random")
+
+
+def _budget(quick: bool) -> dict[str, Any]:
+    if quick:
+        return {
+            "rl_minutes": 0.2,
+            "rl_steps": 2_000,
+            "rl_eval": 1_000,
+            "demo_episodes": 2,
+            "dagger_rounds": 1,
+            "dagger_episodes": 2,
+            "epochs": 20,
+            "finetune_minutes": 0.1,
+            "random_episodes": 2,
+            "random_demo_minutes": 0.5,
+            "random_round_minutes": 0.3,
+            "random_rounds": 1,
+            "random_epochs": 5,
+            "pretrain_episodes": 10,
+            "pretrain_epochs": 5,
+        }
+    return {
+        "rl_minutes": RL_MINUTES,
+        "rl_steps": RL_TIMESTEPS,
+        "rl_eval": 10_000,
+        "demo_episodes": 20,
+        "dagger_rounds": 3,
+        "dagger_episodes": 10,
+        "epochs": 1000,
+        "finetune_minutes": 2.0,
+        "random_episodes": 400,
+        "random_demo_minutes": 4.0,
+        "random_round_minutes": 1.5,
+        "random_rounds": 2,
+        "random_epochs": 150,
+        "pretrain_episodes": 400,
+        "pretrain_epochs": 100,
+    }
+
+
+def part_rl(out: Path, quick: bool = False) -> dict[str, Any]:
+    """PPO from scratch on thesis route 1 within the wall-time cap."""
+    from agents.train import TrainArgs, train
+
+    b = _budget(quick)
+    args = TrainArgs(
+        algo=RL_ALGO,
+        out=str(out / f"{RL_ALGO}-thesis-1"),
+        route="thesis-1",
+        efficiency_map=THESIS_MAP,
+        timesteps=b["rl_steps"],
+        seed=0,
+        eval_freq=b["rl_eval"],
+        max_minutes=b["rl_minutes"],
+        progress=False,
+    )
+    start = time.perf_counter()
+    run_dir = train(args)
+    wall = time.perf_counter() - start
+    config = args.env_config
+    refs = ExpertReferences(config)
+    keep: list[Evaluation] = []
+    route = ["thesis-1"]
+    rows = [
+        _evaluate(f"{run_dir}/best", config, route, refs, f"{RL_ALGO} (best eval)", keep),
+        _evaluate(str(run_dir), config, route, refs, f"{RL_ALGO} (final)", keep),
+    ]
+    for spec in ("expert", "plan", "plan:limetime", "baseline:rule"):
+        try:
+            kept = keep if spec in ("expert", "baseline:rule") else None
+            rows.append(_evaluate(spec, config, route, refs, spec, kept))
+        except Exception as err:  # a baseline that cannot run must not sink the results
+            print(f"baseline {spec} skipped: {err}")
+    summary = json.loads((run_dir / "summary.json").read_text())
+    return {
+        "part": "rl",
+        "algo": RL_ALGO,
+        "train_wall_s": summary["train_wall_s"],
+        "part_wall_s": round(wall, 1),
+        "timesteps": summary["timesteps"],
+        "figures": _figures(keep, config, route, refs, out, "rl"),
+        "rows": rows,
+    }
+
+
+def part_imitation(out: Path, quick: bool = False) -> dict[str, Any]:
+    """BC, then BC + DAgger, then PPO fine-tuning of the DAgger clone, on thesis route 1."""
+    from agents.pipeline import ImitationArgs, imitate
+    from agents.train import TrainArgs, train
+
+    b = _budget(quick)
+    common = dict(
+        route="thesis-1",
+        efficiency_map=THESIS_MAP,
+        episodes=b["demo_episodes"],
+        random_starts=True,
+        epochs=b["epochs"],
+        seed=0,
+        hyperparams=dict(CLONE_HYPERPARAMS),
+    )
+    config = EnvConfig("thesis-1", "thesis", THESIS_MAP)
+    refs = ExpertReferences(config)
+    walls = {}
+    start = time.perf_counter()
+    dg_dir = imitate(
+        ImitationArgs(
+            out=str(out / "dagger-thesis-1"),
+            dagger_rounds=b["dagger_rounds"],
+            dagger_episodes=b["dagger_episodes"],
+            **common,
+        )
+    )
+    walls["dagger_wall_s"] = round(time.perf_counter() - start, 1)
+    keep: list[Evaluation] = []
+    rows = [_evaluate(str(dg_dir), config, ["thesis-1"], refs, "bc+dagger", keep)]
+    start = time.perf_counter()
+    bc_dir = imitate(ImitationArgs(out=str(out / "bc-thesis-1"), **common))
+    walls["bc_wall_s"] = round(time.perf_counter() - start, 1)
+    rows.append(_evaluate(str(bc_dir), config, ["thesis-1"], refs, "bc", keep))
+    start = time.perf_counter()
+    ft_dir = train(
+        TrainArgs(
+            algo="ppo",
+            out=str(out / "ppo-finetune-thesis-1"),
+            efficiency_map=THESIS_MAP,
+            init_from=str(dg_dir),
+            hyperparams=dict(FINETUNE_HYPERPARAMS),
+            timesteps=300_000 if not quick else 1_000,
+            eval_freq=10_000 if not quick else 500,
+            max_minutes=b["finetune_minutes"],
+            progress=False,
+        )
+    )
+    walls["finetune_wall_s"] = round(time.perf_counter() - start, 1)
+    rows.append(
+        _evaluate(f"{ft_dir}/best", config, ["thesis-1"], refs, "bc+dagger+ppo (best eval)", keep)
+    )
+    figures = _figures(keep, config, ["thesis-1"], refs, out, "imitation")
+    return {"part": "imitation", **walls, "figures": figures, "rows": rows}
+
+
+def part_random(out: Path, quick: bool = False) -> dict[str, Any]:
+    """A clone trained on random routes only (BC + DAgger), evaluated on thesis routes 2–6."""
+    from agents.pipeline import ImitationArgs, imitate
+
+    b = _budget(quick)
+    start = time.perf_counter()
+    run_dir = imitate(
+        ImitationArgs(
+            out=str(out / "dagger-random"),
+            route="random",
+            efficiency_map=THESIS_MAP,
+            episodes=b["random_episodes"],
+            random_starts=True,
+            dagger_rounds=b["random_rounds"],
+            dagger_episodes=b["dagger_episodes"] * 3,
+            epochs=b["random_epochs"],
+            seed=0,
+            hyperparams=dict(CLONE_HYPERPARAMS),
+            demo_minutes=b["random_demo_minutes"],
+            round_minutes=b["random_round_minutes"],
+            pretrain_episodes=b["pretrain_episodes"],
+            pretrain_epochs=b["pretrain_epochs"],
+        )
+    )
+    wall = time.perf_counter() - start
+    info = json.loads((run_dir / "imitation.json").read_text())
+    config = EnvConfig("thesis-2", "thesis", THESIS_MAP)
+    refs = ExpertReferences(config)
+    routes = list(UNSEEN_ROUTES)
+    keep: list[Evaluation] = []
+    rows = [_evaluate(str(run_dir), config, routes, refs, "dagger-random (routes 2-6)", keep)]
+    for route in routes:
+        rows.append(_evaluate(str(run_dir), config, [route], refs, "dagger-random"))
+    rows.append(_evaluate("baseline:rule", config, routes, refs, "baseline:rule (2-6)", keep))
+    figures = _figures(keep, config, routes, refs, out, "random")
+    return {
+        "part": "random",
+        "wall_s": round(wall, 1),
+        "pairs": info["history"][-1]["pairs"],
+        "episodes": info["history"][-1]["episodes"],
+        "figures": figures,
+        "rows": rows,
+    }
+
+
+def _evaluate(
+    spec: str,
+    config: EnvConfig,
+    routes: list[str],
+    refs: ExpertReferences,
+    label: str,
+    keep: list[Evaluation] | None = None,
+) -> dict[str, Any]:
+    """The summary row of ``spec`` (its evaluation appended to ``keep`` for the figures)."""
+    from agents.drivers import load_driver
+
+    driver = load_driver(spec, config)
+    evaluation = evaluate_on_routes(driver, config, routes, refs, 1, name=label)
+    if keep is not None:
+        keep.append(evaluation)
+    summary = evaluation.summary()
+    summary.pop("episodes_detail")
+    summary["spec"] = spec
+    return summary
+
+
+def _figures(
+    evaluations: list[Evaluation],
+    config: EnvConfig,
+    routes: list[str],
+    refs: Any,
+    out: Path,
+    part: str,
+) -> list[str]:
+    """One speed-profile PNG per route: ``<out>/<part>-<route>.png``."""
+    return [
+        str(speed_profile_figure(evaluations, config, r, refs, out / f"{part}-{r}.png").name)
+        for r in routes
+    ]
+
+
+_PART_FUNCS: dict[str, Callable[[Path, bool], dict[str, Any]]] = {
+    "rl": part_rl,
+    "imitation": part_imitation,
+    "random": part_random,
+}
+
+
+def run_results(out: Path, quick: bool = False, only: list[str] | None = None) -> str:
+    """Run the parts (all, or ``only``), then print and return the table of every part found."""
+    import torch
+
+    torch.set_num_threads(1)
+    out.mkdir(parents=True, exist_ok=True)
+    for name in only or PARTS:
+        if name == "report":
+            continue
+        result = _PART_FUNCS[name](out, quick)
+        (out / f"{name}.json").write_text(json.dumps(result, indent=1, default=float))
+    text = report(out)
+    print(text)
+    (out / "results.md").write_text(text + "\n")
+    return text
+
+
+def report(out: Path) -> str:
+    """The table of every part in ``out`` and the headline numbers against the targets."""
+    lines = []
+    targets = {
+        "rl": ("best RL agent, thesis-1, from scratch", 3.0),
+        "imitation": ("BC + DAgger, thesis-1", 1.0),
+        "random": ("trained on random routes, thesis 2-6 unseen", 5.0),
+    }
+    for name in PARTS:
+        path = out / f"{name}.json"
+        if not path.exists():
+            continue
+        data = json.loads(path.read_text())
+        extra = {k: v for k, v in data.items() if k not in ("rows", "part")}
+        lines.append(f"== {name}: {targets[name][0]}  {json.dumps(extra)}")
+        lines.append(comparison_table(data["rows"]))
+        head = data["rows"][0]
+        gap, on_time = head["gap_pct"], head["on_time_rate"]
+        ok = gap is not None and gap <= targets[name][1] and on_time >= 1.0
+        gap_text = "n/a (every trip failed)" if gap is None else f"{gap:+.2f} %"
+        lines.append(
+            f"-> {head['model']}: gap {gap_text} (target <= {targets[name][1]:g} %), "
+            f"on time {on_time:.0%}: {'MET' if ok else 'NOT MET'}"
+        )
+        lines.append("")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m agents.results``."""
+    parser = argparse.ArgumentParser(
+        prog="python -m agents.results",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--out", default="results")
+    parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--only", action="append", choices=(*PARTS, "report"))
+    args = parser.parse_args(argv)
+    run_results(Path(args.out), args.quick, args.only)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,352 @@
+"""Train an SB3 agent on LiMETIME-v0 into a self-describing run folder.
+
+Run folder (``--out DIR``)::
+
+    DIR/
+      model.zip             final model (SB3 ``save``)
+      vecnormalize.pkl      VecNormalize statistics, where ``normalize`` is set
+      best_model.zip        best evaluation so far (see :class:`agents.callbacks.EvalHistory`)
+      args.json             the :class:`TrainArgs` (``limetime train --from-run DIR`` reruns them)
+      config.yml            resolved hyperparameters, environment, versions, n_envs, timesteps
+      command.txt           the command line that reproduces the run
+      evaluations.csv/json  evaluation history (timesteps, objective, gap, on-time rate, ...)
+      summary.json          final evaluation (the keys of :mod:`agents.evaluate`)
+      tensorboard/          TensorBoard event files (absent, and said so in config.yml,
+                            when tensorboard is not importable)
+
+Torch runs with one thread (``torch.set_num_threads(1)``): the networks are tiny and the
+machine has 2 cores shared with the environment.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.util
+import json
+import platform
+import shlex
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from agents.drivers import SB3Driver
+from agents.envs import EnvConfig, make_vec
+from agents.evaluate import Evaluation, ExpertReferences, evaluate_on_routes
+from agents.hyperparams import ALGOS, ENV_ID, algo_kwargs, load_hyperparams
+from agents.wrappers import ActionMap
+from limetime_env.route import Route
+
+DEFAULT_EVAL_FREQ = 20_000
+"""Environment steps between evaluations."""
+
+
+@dataclass(frozen=True)
+class TrainArgs:
+    """Arguments of one training run (``args.json``).
+
+    Attributes:
+        algo: One of :data:`agents.hyperparams.ALGOS`.
+        out: Run folder.
+        route: Route name or ``random`` (see :mod:`agents.envs`).
+        vehicle: Vehicle preset.
+        efficiency_map: Map preset or path; ``None`` for the literature energy.
+        timesteps: Budget; ``None`` takes ``n_timesteps`` of the hyperparameter file.
+        seed: Seed of the algorithm and of the environments.
+        n_envs: Parallel environments; ``None`` takes ``n_envs`` of the file.
+        hyperparams: Overrides ``{key: value}`` (dotted keys allowed).
+        init_from: Run folder whose policy weights start this run (fine-tuning a clone).
+        vec_env: ``dummy`` or ``subproc``.
+        eval_freq: Environment steps between evaluations.
+        eval_episodes: Episodes per evaluation (one per evaluation route for random routes).
+        eval_routes: Routes of the evaluation; ``None``: the training route, or for random
+            training routes a fixed set drawn with seed ``10_000 + seed``.
+        max_minutes: Stop after this wall time (``None``: none).
+        progress: Show a progress bar.
+        env_kwargs: Further ``gym.make`` arguments.
+        expert_reference: Compare evaluations with the exact expert (``gap_pct``).
+    """
+
+    algo: str
+    out: str
+    route: str = "thesis-1"
+    vehicle: str = "thesis"
+    efficiency_map: str | None = "thesis-table9"
+    timesteps: int | None = None
+    seed: int = 0
+    n_envs: int | None = None
+    hyperparams: dict[str, Any] = field(default_factory=dict)
+    init_from: str | None = None
+    vec_env: str = "dummy"
+    eval_freq: int = DEFAULT_EVAL_FREQ
+    eval_episodes: int = 1
+    eval_routes: tuple[str, ...] | None = None
+    max_minutes: float | None = None
+    progress: bool = True
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    expert_reference: bool = True
+
+    def __post_init__(self) -> None:
+        if self.algo not in ALGOS:
+            raise ValueError(f"unknown algorithm {self.algo!r}; valid: {', '.join(sorted(ALGOS))}")
+        if self.eval_routes is not None:
+            object.__setattr__(self, "eval_routes", tuple(self.eval_routes))
+
+    @property
+    def env_config(self) -> EnvConfig:
+        """The training environment."""
+        return EnvConfig(self.route, self.vehicle, self.efficiency_map, dict(self.env_kwargs))
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready (``args.json``)."""
+        data = dataclasses.asdict(self)
+        data["eval_routes"] = None if self.eval_routes is None else list(self.eval_routes)
+        return data
+
+    @classmethod
+    def from_run(cls, run_dir: str | Path, **changes: Any) -> TrainArgs:
+        """The arguments stored in ``run_dir/args.json``, with ``changes`` applied."""
+        path = Path(run_dir) / "args.json"
+        if not path.exists():
+            raise ValueError(f"{run_dir} is not a run folder: {path} is missing")
+        data = json.loads(path.read_text())
+        data.update(changes)
+        return cls(**data)
+
+    def command(self) -> str:
+        """The ``limetime train`` command line that reproduces these arguments."""
+        parts = ["limetime", "train", "--algo", self.algo, "--route", self.route]
+        parts += ["--vehicle", self.vehicle, "--map", self.efficiency_map or "none"]
+        if self.timesteps is not None:
+            parts += ["--timesteps", str(self.timesteps)]
+        parts += ["--seed", str(self.seed)]
+        if self.n_envs is not None:
+            parts += ["--n-envs", str(self.n_envs)]
+        for key, value in self.hyperparams.items():
+            parts += [
+                "--hyperparams",
+                f"{key}={yaml.safe_dump(value, default_flow_style=True)}".strip()
+                .removesuffix("...")
+                .strip(),
+            ]
+        if self.init_from:
+            parts += ["--init-from", self.init_from]
+        parts += ["--vec-env", self.vec_env, "--eval-freq", str(self.eval_freq)]
+        parts += ["--eval-episodes", str(self.eval_episodes)]
+        for r in self.eval_routes or ():
+            parts += ["--eval-route", r]
+        if self.max_minutes is not None:
+            parts += ["--max-minutes", str(self.max_minutes)]
+        for key, value in self.env_kwargs.items():
+            parts += ["--env-kwarg", f"{key}={json.dumps(value)}"]
+        if not self.expert_reference:
+            parts.append("--no-expert")
+        if not self.progress:
+            parts.append("--no-progress")
+        parts += ["--out", self.out]
+        return shlex.join(parts)
+
+
+def resolved_config(args: TrainArgs) -> dict[str, Any]:
+    """Hyperparameters after defaults, environment block and overrides, plus the run's
+    effective ``n_envs`` and ``n_timesteps``."""
+    params = load_hyperparams(args.algo, ENV_ID, args.hyperparams)
+    if args.n_envs is not None:
+        params["n_envs"] = args.n_envs
+    if args.timesteps is not None:
+        params["n_timesteps"] = args.timesteps
+    params["n_envs"] = int(params.get("n_envs", 1))
+    params["n_timesteps"] = int(float(params.get("n_timesteps", 100_000)))
+    return params
+
+
+def build_model(args: TrainArgs, params: dict[str, Any], env: Any, tensorboard: str | None):
+    """The SB3 algorithm for ``params`` on ``env`` (weights from ``init_from`` if given)."""
+    cls = ALGOS[args.algo]
+    kwargs = algo_kwargs(args.algo, params, n_actions=int(env.action_space.shape[0]))
+    model = cls(
+        params.get("policy", "MlpPolicy"),
+        env,
+        seed=args.seed,
+        verbose=0,
+        tensorboard_log=tensorboard,
+        **kwargs,
+    )
+    if args.init_from:
+        load_policy_weights(model, Path(args.init_from))
+    return model
+
+
+def load_policy_weights(model: Any, run_dir: Path) -> None:
+    """Copy the policy weights of ``run_dir/model.zip`` into ``model`` (same architecture).
+
+    Only the policy's parameters are loaded (optimiser state starts fresh), so a policy cloned
+    by behaviour cloning can be fine-tuned by the same algorithm.
+
+    Raises:
+        ValueError: Missing model or mismatched architecture.
+    """
+    path = run_dir / "model.zip"
+    if not path.exists():
+        raise ValueError(f"--init-from {run_dir}: {path} is missing")
+    from stable_baselines3.common.save_util import load_from_zip_file
+
+    _, params, _ = load_from_zip_file(path, device="cpu")
+    if params is None or "policy" not in params:
+        raise ValueError(f"--init-from {run_dir}: {path} holds no policy weights")
+    try:
+        model.policy.load_state_dict(params["policy"])
+    except RuntimeError as err:
+        raise ValueError(
+            f"--init-from {run_dir}: its policy does not match this run's architecture "
+            f"(use the same --algo and policy_kwargs): {err}"
+        ) from None
+    if hasattr(model, "actor_target") and model.actor_target is not None:
+        model.actor_target.load_state_dict(model.actor.state_dict())
+    if hasattr(model, "critic_target") and model.critic_target is not None:
+        model.critic_target.load_state_dict(model.critic.state_dict())
+
+
+EVAL_ROUTES_RANDOM = 5
+"""Evaluation routes drawn for a random-route run (sampler seed ``10_000 + seed``)."""
+
+
+def evaluation_routes(args: TrainArgs) -> list[Route]:
+    """The routes a run is evaluated on while it trains (see :class:`TrainArgs`)."""
+    config = args.env_config
+    if args.eval_routes:
+        return [config.with_route(r).route_obj() for r in args.eval_routes]
+    if config.is_random:
+        sampler = config.sampler(10_000 + args.seed)
+        rng = np.random.default_rng(10_000 + args.seed)
+        return [sampler(rng, config.vehicle_obj()) for _ in range(EVAL_ROUTES_RANDOM)]
+    return [config.route_obj()]
+
+
+def make_evaluator(args: TrainArgs) -> Callable[[Any], Evaluation]:
+    """``model -> Evaluation`` on the run's evaluation routes, with the expert's gap."""
+    config = args.env_config
+    routes = evaluation_routes(args)
+    refs = ExpertReferences(config, required=False) if args.expert_reference else None
+    params = resolved_config(args)
+    incremental = ActionMap.of(params.get("incremental_action"))
+    pressure = bool(params.get("time_pressure"))
+
+    def evaluate(model: Any) -> Evaluation:
+        vec_normalize = model.get_vec_normalize_env()
+        obs_rms = vec_normalize.obs_rms if vec_normalize and vec_normalize.norm_obs else None
+        driver = SB3Driver(
+            model, obs_rms, incremental=incremental, time_pressure=pressure, name=args.out
+        )
+        return evaluate_on_routes(driver, config, routes, refs, args.eval_episodes)
+
+    return evaluate
+
+
+def tensorboard_available() -> bool:
+    """Whether SB3 can write TensorBoard logs here."""
+    return importlib.util.find_spec("tensorboard") is not None
+
+
+def train(args: TrainArgs, argv: list[str] | None = None) -> Path:
+    """Train and write the run folder; returns its path.
+
+    Args:
+        args: The run's arguments.
+        argv: The command line as typed (recorded in ``command.txt`` next to the canonical one).
+    """
+    import torch
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from agents.callbacks import EvalHistory, ProgressBar
+
+    torch.set_num_threads(1)
+    run_dir = Path(args.out)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    params = resolved_config(args)
+    tb = str(run_dir / "tensorboard") if tensorboard_available() else None
+    _write_metadata(run_dir, args, params, tb, argv)
+
+    train_config = args.env_config
+    if params.get("env_kwargs"):
+        train_config = EnvConfig(
+            train_config.route,
+            train_config.vehicle,
+            train_config.efficiency_map,
+            {**train_config.env_kwargs, **params["env_kwargs"]},
+        )
+    env = make_vec(
+        train_config,
+        params["n_envs"],
+        args.seed,
+        args.vec_env,
+        params.get("incremental_action"),
+        bool(params.get("time_pressure")),
+    )
+    if params.get("normalize"):
+        env = VecNormalize(env, **params["normalize"])
+    model = build_model(args, params, env, tb)
+
+    evaluate = make_evaluator(args)
+    history = EvalHistory(
+        evaluate,
+        args.eval_freq,
+        run_dir,
+        max_wall_s=None if args.max_minutes is None else 60.0 * args.max_minutes,
+    )
+    callbacks = [history]
+    if args.progress:
+        callbacks.append(ProgressBar(params["n_timesteps"], desc=f"{args.algo} {args.route}"))
+    start = time.perf_counter()
+    model.learn(total_timesteps=params["n_timesteps"], callback=callbacks, tb_log_name="run")
+    wall = time.perf_counter() - start
+    model.save(run_dir / "model.zip")
+    if isinstance(env, VecNormalize):
+        env.save(str(run_dir / "vecnormalize.pkl"))
+    final = history.evaluate_now()
+    summary = evaluate(model).summary()
+    summary.update({"train_wall_s": round(wall, 2), "timesteps": int(model.num_timesteps)})
+    summary["final_eval"] = final
+    (run_dir / "summary.json").write_text(json.dumps(summary, indent=1, default=float))
+    env.close()
+    return run_dir
+
+
+def _write_metadata(
+    run_dir: Path,
+    args: TrainArgs,
+    params: dict[str, Any],
+    tensorboard: str | None,
+    argv: list[str] | None,
+) -> None:
+    import gymnasium
+    import stable_baselines3
+    import torch
+
+    (run_dir / "args.json").write_text(json.dumps(args.to_dict(), indent=1))
+    config = {
+        "env_id": ENV_ID,
+        "algo": args.algo,
+        "hyperparams": params,
+        "env": args.env_config.to_dict(),
+        "tensorboard": tensorboard
+        or "not written: tensorboard is not installed "
+        "(pip install tensorboard, or the [test] extra)",
+        "torch_threads": 1,
+        "versions": {
+            "python": platform.python_version(),
+            "gymnasium": str(gymnasium.__version__),
+            "stable_baselines3": str(stable_baselines3.__version__),
+            "torch": str(torch.__version__),
+        },
+    }
+    (run_dir / "config.yml").write_text(yaml.safe_dump(config, sort_keys=False))
+    typed = shlex.join(argv) if argv is not None else shlex.join(sys.argv)
+    (run_dir / "command.txt").write_text(
+        f"{args.command()}\n# as typed: {typed}\n# or: limetime train --from-run {run_dir}\n"
+    )

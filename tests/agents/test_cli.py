@@ -1,0 +1,66 @@
+"""CLI round trip in a temporary folder: train 64 steps → evaluate → rerun from the folder."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from limetime_env.cli import main
+
+
+def test_train_then_evaluate_round_trip(tmp_path: Path, capsys) -> None:
+    run = tmp_path / "run"
+    argv = (
+        "train --algo ppo --route thesis-1 --timesteps 64 --seed 3 --n-envs 2 --no-expert "
+        "--no-progress --eval-freq 64 --hyperparams policy_kwargs.net_arch=[8] "
+        "--hyperparams n_steps=32 --hyperparams batch_size=32 --out"
+    ).split()
+    assert main([*argv, str(run)]) == 0
+    assert "timesteps" in json.loads((run / "summary.json").read_text())
+    capsys.readouterr()
+    figure = tmp_path / "profiles.png"
+    argv = "evaluate --model baseline:rule --route thesis-1 --episodes 2 --no-expert --json"
+    assert main(["evaluate", "--model", str(run), *argv.split()[1:], "--figure", str(figure)]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert [s["model"] for s in out] == [str(run), "baseline:rule"]
+    assert out[0]["episodes"] == 2 and out[1]["on_time_rate"] == 1.0
+    for key in ("energy_MJ", "objective_MJ", "arrival_s", "on_time_rate", "gap_pct"):
+        assert key in out[0]
+    assert figure.stat().st_size > 1000
+    assert main(["train", "--from-run", str(run), "--out", str(tmp_path / "again")]) == 0
+    a = json.loads((run / "evaluations.json").read_text())
+    b = json.loads((tmp_path / "again" / "evaluations.json").read_text())
+    assert [r["mean_return"] for r in a] == [r["mean_return"] for r in b]
+
+
+def test_errors_are_reported_not_raised(tmp_path: Path, capsys) -> None:
+    assert main(["evaluate", "--model", str(tmp_path), "--no-expert"]) == 2
+    assert "is not 'expert'" in capsys.readouterr().err
+    assert main(["train", "--from-run", str(tmp_path)]) == 2
+
+
+def test_evaluate_a_plan_file(tmp_path: Path, capsys) -> None:
+    from agents.baselines import tune_rule_based
+    from limetime_env.route import Route
+    from limetime_env.vehicle import Vehicle
+
+    route = Route.preset("thesis-1")
+    forces = tune_rule_based(route, Vehicle.preset("thesis"), None, 3, 12).rollout().forces
+    plan = tmp_path / "plan.json"
+    plan.write_text(json.dumps({"forces_N": forces.tolist()}))
+    assert (
+        main(["evaluate", "--model", f"plan:{plan}", "--map", "none", "--no-expert", "--json"]) == 0
+    )
+    out = json.loads(capsys.readouterr().out)
+    assert out["on_time_rate"] == 1.0 and out["interventions"] == 0.0
+
+
+@pytest.mark.slow
+def test_results_command_runs_end_to_end_in_quick_mode(tmp_path: Path) -> None:
+    from agents.results import run_results
+
+    text = run_results(tmp_path, quick=True)
+    for part in ("rl", "imitation", "random"):
+        assert (tmp_path / f"{part}.json").exists() and f"== {part}" in text

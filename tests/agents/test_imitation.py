@@ -1,0 +1,79 @@
+"""Behaviour cloning and DAgger, with the rule-based driver as a fast stand-in labeller."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from agents.demonstrations import Demonstrations, collect_demonstrations, random_start
+from agents.drivers import load_driver
+from agents.envs import EnvConfig
+from agents.evaluate import evaluate_policy
+from agents.imitation import (
+    BCConfig,
+    DaggerConfig,
+    action_error,
+    behaviour_cloning,
+    dagger,
+    new_model,
+    save_clone,
+)
+
+CONFIG = EnvConfig("thesis-1", "thesis", None)
+
+
+def _starts(rng, route):
+    return random_start(rng, route, None)
+
+
+@pytest.fixture(scope="module")
+def demos(rule_labeller) -> Demonstrations:
+    plain = collect_demonstrations(rule_labeller, CONFIG, 2, seed=0)
+    varied = collect_demonstrations(rule_labeller, CONFIG, 4, seed=1, start_options=_starts)
+    return plain + varied
+
+
+def test_demonstrations_cover_route_start_and_random_starts(demos: Demonstrations) -> None:
+    assert demos.n_episodes >= 4
+    assert demos.observations.shape == (len(demos), 22) and demos.actions.shape == (len(demos), 1)
+    assert np.all(np.abs(demos.actions) <= 1.0)
+    starts = demos.observations[np.r_[0, np.flatnonzero(np.diff(demos.episode)) + 1]]
+    assert np.any(starts[:, 4] > 0.0)  # some episodes start mid-route (distance done > 0)
+
+
+@pytest.mark.parametrize(("algo", "loss"), [("ppo", "mse"), ("ppo", "nll"), ("sac", "mse")])
+def test_behaviour_cloning_lowers_the_action_error(demos, tiny, algo: str, loss: str) -> None:
+    model = new_model(algo, CONFIG, {"policy_kwargs.net_arch": [32, 32]}, seed=0)
+    before = action_error(model, demos)
+    losses = behaviour_cloning(model, demos, BCConfig(epochs=150, batch_size=32, loss=loss))
+    after = action_error(model, demos)
+    assert losses[-1] < losses[0]
+    assert after < 0.5 * before
+
+
+def test_dagger_aggregates_labels_at_the_learners_states(demos, rule_labeller) -> None:
+    model = new_model("ppo", CONFIG, {"policy_kwargs.net_arch": [16]}, seed=0)
+    cfg = DaggerConfig(iterations=2, episodes_per_iteration=2, bc=BCConfig(epochs=5))
+    grown, history = dagger(model, rule_labeller, CONFIG, demos, cfg, _starts, log=lambda _: None)
+    assert len(grown) > len(demos) and [h["round"] for h in history] == [0, 1, 2]
+    assert history[-1]["pairs"] == len(grown)
+
+
+def test_clone_is_a_run_folder(demos, tmp_path: Path) -> None:
+    model = new_model("ppo", CONFIG, {"policy_kwargs.net_arch": [16]}, seed=0)
+    behaviour_cloning(model, demos, BCConfig(epochs=5))
+    run = save_clone(model, tmp_path / "bc", "ppo", CONFIG, "bc", {"pairs": len(demos)})
+    driver = load_driver(str(run), CONFIG)
+    result = evaluate_policy(driver, CONFIG.make(), 1).episodes[0]
+    assert np.isfinite(result.objective_MJ)
+    demos.save(tmp_path / "d.npz")
+    again = Demonstrations.load(tmp_path / "d.npz")
+    assert np.array_equal(again.actions, demos.actions)
+
+
+def test_cloning_nothing_is_an_error() -> None:
+    model = new_model("ppo", CONFIG, {"policy_kwargs.net_arch": [4]}, seed=0)
+    with pytest.raises(ValueError, match="at least one demonstration"):
+        behaviour_cloning(model, Demonstrations.empty(22))

@@ -1,0 +1,97 @@
+"""Smoke training: 64 steps per algorithm with tiny networks, and the run folder contract."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import yaml
+
+from agents.drivers import load_driver
+from agents.hyperparams import ALGOS
+from agents.train import TrainArgs, train
+
+
+def _args(algo: str, out: Path, tiny, **changes) -> TrainArgs:
+    base = dict(
+        algo=algo,
+        out=str(out),
+        timesteps=64,
+        seed=0,
+        hyperparams=tiny(algo),
+        eval_freq=32,
+        progress=False,
+        expert_reference=False,
+    )
+    base.update(changes)
+    return TrainArgs(**base)
+
+
+@pytest.mark.parametrize("algo", sorted(ALGOS))
+def test_64_steps_per_algorithm(algo: str, tmp_path: Path, tiny) -> None:
+    run = train(_args(algo, tmp_path / algo, tiny))
+    for name in (
+        "model.zip",
+        "args.json",
+        "config.yml",
+        "command.txt",
+        "summary.json",
+        "evaluations.csv",
+        "evaluations.json",
+        "best_model.zip",
+    ):
+        assert (run / name).exists(), name
+    config = yaml.safe_load((run / "config.yml").read_text())
+    assert config["hyperparams"]["policy_kwargs"]["net_arch"] == [8]
+    assert config["hyperparams"]["n_timesteps"] == 64
+    history = json.loads((run / "evaluations.json").read_text())
+    assert [row["timesteps"] for row in history][:1] == [history[0]["timesteps"]]
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["timesteps"] >= 64
+    driver = load_driver(str(run), _args(algo, run, tiny).env_config)
+    assert driver.name == str(run)
+
+
+def test_run_folder_reproduces_itself(tmp_path: Path, tiny) -> None:
+    args = _args("ppo", tmp_path / "a", tiny)
+    run = train(args)
+    again = TrainArgs.from_run(run, out=str(tmp_path / "b"))
+    assert again == TrainArgs(**{**args.to_dict(), "out": str(tmp_path / "b")})
+    command = (run / "command.txt").read_text().splitlines()[0]
+    assert command.startswith("limetime train --algo ppo --route thesis-1")
+    assert "--timesteps 64" in command and "--no-expert" in command
+    rerun = train(again)
+    first = json.loads((run / "evaluations.json").read_text())
+    second = json.loads((rerun / "evaluations.json").read_text())
+    assert [r["mean_return"] for r in first] == [r["mean_return"] for r in second]
+
+
+def test_tensorboard_logs_when_installed(tmp_path: Path, tiny) -> None:
+    pytest.importorskip("tensorboard")
+    run = train(_args("a2c", tmp_path / "tb", tiny))
+    assert any((run / "tensorboard").rglob("events.out.tfevents.*"))
+
+
+def test_fine_tuning_starts_from_the_given_policy(tmp_path: Path, tiny) -> None:
+    import torch
+
+    source = train(_args("ppo", tmp_path / "src", tiny))
+    frozen = {**tiny("ppo"), "learning_rate": 0.0}
+    tuned = train(
+        _args("ppo", tmp_path / "ft", tiny, init_from=str(source), timesteps=1, hyperparams=frozen)
+    )
+    from stable_baselines3 import PPO
+
+    a = PPO.load(source / "model.zip").policy.state_dict()
+    b = PPO.load(tuned / "model.zip").policy.state_dict()
+    assert all(torch.equal(a[k], b[k]) for k in a)
+
+
+def test_bad_arguments(tmp_path: Path, tiny) -> None:
+    with pytest.raises(ValueError, match="unknown algorithm"):
+        TrainArgs(algo="dqn", out=str(tmp_path))
+    with pytest.raises(ValueError, match="not a run folder"):
+        TrainArgs.from_run(tmp_path)
+    with pytest.raises(ValueError, match="model.zip is missing"):
+        train(_args("ppo", tmp_path / "x", tiny, init_from=str(tmp_path)))

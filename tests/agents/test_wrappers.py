@@ -1,0 +1,86 @@
+"""The incremental action parametrisation, in training (wrapper) and evaluation (driver)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from agents.drivers import SB3Driver
+from agents.envs import EnvConfig
+from agents.wrappers import ActionMap, IncrementalAction
+
+CONFIG = EnvConfig("thesis-1", "thesis", None)
+
+
+def test_action_map_holds_small_outputs_and_inverts() -> None:
+    m = ActionMap(scale=0.5, deadzone=0.1)
+    assert m.absolute(None, 0.7) == pytest.approx(0.7)  # absolute at a trip start
+    assert m.absolute(0.3, 0.05) == 0.3  # inside the dead zone: exact hold
+    assert m.absolute(0.3, 1.0) == pytest.approx(0.8)
+    assert m.absolute(0.9, 1.0) == 1.0  # clipped
+    for base, action in [(0.3, 0.55), (0.3, 0.3), (-0.2, -0.6), (None, 0.4)]:
+        assert m.absolute(base, m.delta(base, action)) == pytest.approx(action)
+    assert ActionMap.of(0.25) == ActionMap(0.25, 0.1)
+    assert ActionMap.of({"scale": 0.3, "deadzone": 0.0}) == ActionMap(0.3, 0.0)
+    assert ActionMap.of(None) is None
+
+
+class Constant:
+    """A stand-in model whose output is always ``value``."""
+
+    def __init__(self, value: float) -> None:
+        self.value = value
+
+    def predict(self, obs, deterministic=True):
+        return np.array([self.value], dtype=np.float32), None
+
+
+def test_wrapper_and_driver_apply_the_same_rule() -> None:
+    env = IncrementalAction(CONFIG.make(), scale=0.25, deadzone=0.0)
+    env.reset(seed=0)
+    applied = []
+    for _ in range(3):
+        _, _, _, _, info = env.step(np.array([0.4]))
+        applied.append(info["u"] / 4e5)  # thesis vehicle: u_max = 400 kN at any speed
+    assert applied == pytest.approx([0.4, 0.5, 0.6])
+    driver = SB3Driver(Constant(0.4), incremental=ActionMap(0.25, 0.0))
+    raw = CONFIG.make()
+    obs, info = raw.reset(seed=0)
+    driver.reset(raw)
+    got = []
+    for _ in range(3):
+        a = driver.act(obs, info)
+        got.append(float(a[0]))
+        obs, _, _, _, info = raw.step(a)
+    assert got == pytest.approx([0.4, 0.5, 0.6])
+
+
+def test_small_outputs_hold_the_force_exactly() -> None:
+    env = IncrementalAction(CONFIG.make(), scale=0.5, deadzone=0.1)
+    env.reset(seed=0)
+    _, _, _, _, first = env.step(np.array([0.3]))
+    _, _, _, _, second = env.step(np.array([0.05]))
+    assert second["u"] == pytest.approx(first["u"], rel=1e-6)
+    assert second["costs"]["comfort"] == pytest.approx(0.0, abs=1e-6)
+
+
+def test_bad_map() -> None:
+    with pytest.raises(ValueError, match="scale"):
+        ActionMap(scale=0.0)
+    with pytest.raises(ValueError, match="deadzone"):
+        ActionMap(deadzone=1.0)
+
+
+def test_time_pressure_feature() -> None:
+    from agents.features import PRESSURE_CLIP, TimePressure, time_pressure
+
+    env = TimePressure(CONFIG.make())
+    obs, info = env.reset(seed=0)
+    assert obs.shape == (23,) and env.observation_space.contains(obs)
+    p0 = float(obs[-1])
+    assert 0.0 < p0 < 1.0  # thesis-1: the minimum running time is about half the deadline
+    assert p0 == pytest.approx(info["minimum_running_time"] / info["trip_time"], rel=1e-6)
+    late = {**info, "t": info["trip_time"] + 1.0}
+    assert time_pressure(env, late) == PRESSURE_CLIP
+    obs, *_ = env.step(np.array([0.5], np.float32))
+    assert env.observation_space.contains(obs)
