@@ -8,12 +8,16 @@ deadline. The thesis routes 2–6 are RECONSTRUCTED (SPEC §6).
 
 ``python benchmarks/bench_exact.py --ttobench`` adds every shipped TTOBench track with both
 TTOBench trains at 1.15 × the minimum running time (constant efficiencies, λ = 0).
+``--repeat 3`` reports the best of three solves per row (for a machine with other load).
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import time
+from functools import partial
+from typing import Any
 
 from expert.exact import solve_thesis_type
 from expert.exact_general import solve_general_refined
@@ -31,7 +35,17 @@ def row(
     return f"{name:<28} {seconds:>8.3f} {target:>7.1f} {arrival_err:>+9.4f}  {verdict:<5} {extra}"
 
 
-def main() -> None:
+def timed(solve: Any, repeat: int) -> tuple[Any, float]:
+    """``(result, best wall time of repeat runs)`` of ``solve()`` [s]."""
+    best, res = math.inf, None
+    for _ in range(max(1, repeat)):
+        t0 = time.perf_counter()
+        res = solve()
+        best = min(best, time.perf_counter() - t0)
+    return res, best
+
+
+def main(repeat: int = 1) -> None:
     thesis = Vehicle.preset("thesis")
     emap = EfficiencyMap.preset("thesis-table9")
     print(f"{'instance':<28} {'solve s':>8} {'target':>7} {'arr err s':>9}  {'':<5} details")
@@ -39,9 +53,7 @@ def main() -> None:
     for k in range(1, 7):
         route = Route.preset(f"thesis-{k}")
         for m, target in ((None, 1.0), (emap, 5.0)):
-            t0 = time.perf_counter()
-            res = solve_thesis_type(route, thesis, m, threads=1)
-            sec = time.perf_counter() - t0
+            res, sec = timed(partial(solve_thesis_type, route, thesis, m, threads=1), repeat)
             err = res.trajectory.arrival_time - route.trip_time
             thesis_s = TABLE13_S[k][0 if m is None else 1]
             extra = (
@@ -53,9 +65,7 @@ def main() -> None:
             print(row(name, sec, target, err, extra, ok=res.discrepancy <= 0.005), flush=True)
     route = Route.from_ttobench("00_var_speed_limit_100", trip_time=1541, v_start=1, v_end=1)
     virm = Vehicle.preset("gpops-virm6")
-    t0 = time.perf_counter()
-    res = solve_general_refined(route, virm, comfort=0.0, threads=1)
-    sec = time.perf_counter() - t0
+    res, sec = timed(partial(solve_general_refined, route, virm, comfort=0.0, threads=1), repeat)
     kwh = res.energy / KWH
     err = res.trajectory.arrival_time - route.trip_time
     ref = res.notes["refinement"]
@@ -98,7 +108,8 @@ def ttobench_sweep() -> None:
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--ttobench", action="store_true", help="also sweep all TTOBench tracks")
+    parser.add_argument("--repeat", type=int, default=1, help="best of this many solves per row")
     args = parser.parse_args()
-    main()
+    main(args.repeat)
     if args.ttobench:
         ttobench_sweep()

@@ -40,7 +40,7 @@ from expert.exact_cells import merge_cells
 from expert.exact_cuts import (
     ARRIVAL_TOL,
     InfeasibleError,
-    cut_at,
+    bundle_cuts,
     initial_cuts,
     run_cut_loop,
 )
@@ -50,9 +50,12 @@ from limetime_env import EfficiencyMap, Route, Vehicle
 from limetime_env.physics import interval_coefficients
 from limetime_env.simulator import IntervalStepper, Trajectory, run_stepper
 
-WARM_BUNDLE = (0.96, 1.04)
-"""Relative offsets of the extra tangent points around a warm start's node energies: the
-exact time is then accurate near the expected optimum before the first MILP."""
+WARM_BUNDLE = (0.7, 0.8, 0.9, 0.96, 1.04, 1.1, 1.25, 1.4)
+"""Factors of the tangent bundle around a warm start's node energies
+(:func:`~expert.exact_cuts.bundle_cuts`): the exact time is then accurate near the expected
+optimum before the first MILP. A refinement's MILP otherwise tends to land, e.g. in the slow
+start or stop, where the cuts underestimate the time by seconds, and needs a second
+branch-and-bound (thesis route 6: 2 instead of 1 on the refined route)."""
 
 MAP_DISCREPANCY = 0.005
 """Largest allowed |model − simulator| battery energy, as a share of the route energy."""
@@ -310,17 +313,7 @@ def solve_closed_form(
         mip_rel_gap=mip_rel_gap,
     )
     if warm_E is not None and np.all(np.isfinite(warm_E)):
-        n = route.n
-        bundle = [(1.0, 1.0)] + [(a, b) for a in WARM_BUNDLE for b in WARM_BUNDLE]
-        lp.add_exact_time_cuts(
-            [
-                cut_at(
-                    data, i, f0 * float(warm_E[i]), f1 * float(warm_E[i + 1]), (i == 0, i == n - 1)
-                )
-                for i in range(n)
-                for f0, f1 in bundle
-            ]
-        )
+        lp.add_exact_time_cuts(bundle_cuts(data, np.asarray(warm_E, dtype=float), WARM_BUNDLE))
     stepper = IntervalStepper(route, vehicle, efficiency_map)
     judge = referee(stepper, data.e_start)
 

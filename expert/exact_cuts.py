@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -45,12 +45,37 @@ def floor_energy(data: ExactData) -> float:
 
 
 def cut_at(data: ExactData, i: int, E0: float, E1: float, fixed: tuple[bool, bool]) -> Cut:
-    """The tangent of ``T_i`` at ``(E0, E1)``: the 1-D standstill tangent at a node fixed to
-    0, free nodes lifted to at least :func:`floor_energy`."""
+    """The tangent of ``T_i`` at ``(E0, E1)``: a fixed node (``fixed``) is taken at its exact
+    value ``E_start``/``E_end`` (a replayed 1e-9 instead of a standstill 0 would give a
+    tangent with a ~1e7 slope on a fixed column), so a node fixed to 0 gives the 1-D
+    standstill tangent; free nodes are lifted to at least :func:`floor_energy`."""
     floor = floor_energy(data)
-    E0 = max(E0, 0.0) if fixed[0] else max(E0, floor)
-    E1 = max(E1, 0.0) if fixed[1] else max(E1, floor)
+    E0 = max(data.e_start, 0.0) if fixed[0] else max(E0, floor)
+    E1 = max(data.e_end, 0.0) if fixed[1] else max(E1, floor)
     return tangent_cut(data.shapes[i], i, E0, E1)
+
+
+def bundle_cuts(data: ExactData, E: np.ndarray, rings: Sequence[float]) -> list[Cut]:
+    """A bundle of tangents of every ``T_i`` around the node energies ``E``: at ``E`` itself and
+    at ``(a E_i, E_{i+1})``, ``(E_i, a E_{i+1})``, ``(a E_i, a E_{i+1})`` for each factor ``a``
+    of ``rings`` (a sharper acceleration, deceleration, or the same shape at another speed).
+
+    Used around a warm start (:func:`expert.exact.solve_closed_form`): the exact time is then
+    accurate in the whole neighbourhood that a MILP explores from there, so its optimum is
+    rarely at a point the cuts underestimate (which costs another branch-and-bound).
+    """
+    n = data.n
+    points = [(1.0, 1.0)] + [p for a in rings for p in ((a, 1.0), (1.0, a), (a, a))]
+    cuts = []
+    for i in range(n):
+        fixed = (i == 0, i == n - 1)
+        seen = set()
+        for a, b in points:
+            key = (1.0 if fixed[0] else a, 1.0 if fixed[1] else b)  # a fixed node stays put
+            if key not in seen:
+                seen.add(key)
+                cuts.append(cut_at(data, i, key[0] * float(E[i]), key[1] * float(E[i + 1]), fixed))
+    return cuts
 
 
 def initial_cuts(data: ExactData) -> list[Cut]:

@@ -114,3 +114,26 @@ def test_all_map_routes_discrepancy_and_replay(index: int) -> None:
     assert abs(traj.arrival_time - route.trip_time) <= 0.05
     assert not traj.overspeed and not traj.stalled
     assert res.notes["bound_gap"] <= 1e-3
+
+
+def test_bundle_cuts_are_lower_bounds_and_fixed_nodes_stay_put() -> None:
+    """Tangent bundles (warm starts) lie below the exact time everywhere; a fixed standstill
+    node replayed as 1e-9 still gives the 1-D standstill tangent (no 1e7 slope on E_N)."""
+    from expert.exact import exact_data
+    from expert.exact_cuts import bundle_cuts
+
+    route = Route.preset("thesis-6")
+    data = exact_data(route, THESIS, comfort=500.0, deadline="max")
+    rng = np.random.default_rng(5)
+    E = rng.uniform(50.0, 900.0, route.n + 1)
+    E[0], E[-1] = 0.0, 1e-9
+    cuts = bundle_cuts(data, E, (0.8, 0.96, 1.04, 1.25))
+    last = [c for c in cuts if c.interval == route.n - 1]
+    assert last and all(c.g1 == 0.0 and c.standstill == "end" for c in last)
+    assert len({(c.g0, c.g1, c.c) for c in last}) == len(last)  # no duplicates
+    for c in cuts:
+        i = c.interval
+        for _ in range(5):
+            e0 = 0.0 if i == 0 else rng.uniform(1.0, 1200.0)
+            e1 = 0.0 if i == route.n - 1 else rng.uniform(1.0, 1200.0)
+            assert c.value(e0, e1) <= data.shapes[i].time(e0, e1) + 1e-9
