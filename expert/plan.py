@@ -28,6 +28,7 @@ import numpy as np
 
 from expert.pwa import PwaTables
 from limetime_env import EfficiencyMap, Route, Vehicle
+from limetime_env import _validate as check
 from limetime_env.constants import MJ
 
 FORMAT = "limetime-plan/1"
@@ -303,12 +304,7 @@ class Plan:
     @classmethod
     def load(cls, path: str | Path) -> Plan:
         """Read a plan JSON file."""
-        path = Path(path)
-        try:
-            data = json.loads(path.read_text())
-        except json.JSONDecodeError as err:
-            raise ValueError(f"{path}: not valid JSON ({err})") from None
-        return cls.from_dict(data, source=str(path))
+        return cls.from_dict(check.load_json(path), source=str(path))
 
 
 def _vehicle_dict(v: Vehicle) -> dict[str, Any]:

@@ -6,8 +6,11 @@ what would be valid, so that a user's mistake never surfaces as a traceback from
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -96,3 +99,12 @@ def choice(field: str, value: str, valid: Iterable[str]) -> str:
     if value not in names:
         raise ValueError(f"unknown {field} {value!r}; valid names: {', '.join(names)}")
     return value
+
+
+def load_json(path: str | Path) -> Any:
+    """Parse a JSON file; malformed JSON is a ``ValueError`` naming the file."""
+    path = Path(path)
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError as err:
+        raise ValueError(f"{path}: not valid JSON ({err})") from None

@@ -305,12 +305,7 @@ class Route:
     @classmethod
     def load(cls, path: str | Path) -> Route:
         """Read a route JSON file."""
-        path = Path(path)
-        try:
-            data = json.loads(path.read_text())
-        except json.JSONDecodeError as err:
-            raise ValueError(f"{path}: not valid JSON ({err})") from None
-        return cls.from_dict(data, source=str(path))
+        return cls.from_dict(check.load_json(path), source=str(path))
 
     @classmethod
     def preset(cls, name: str) -> Route:
