@@ -68,6 +68,12 @@ class SB3Driver:
     that 1 cm in 500 m asks for, so a clone of the expert (which stops exactly) would fail
     half its trips on that last action alone. With the guard the last interval is the
     station-stopping controller's, as on real trains.
+
+    Hold deadband (``hold_tolerance``, from the run's hyperparameters; 0 = off): an action
+    within that distance of the one that re-applies the previous force *is* that action. The
+    comfort term charges 0.5 MJ per kN of change, so the last-digit jitter of a network that
+    means "keep the force" (the expert's plans hold it for many intervals) would otherwise cost
+    ~1 % of the objective; train controllers have the same deadband (notches).
     """
 
     model: Any
@@ -77,6 +83,7 @@ class SB3Driver:
     deterministic: bool = True
     incremental: ActionMap | None = None
     time_pressure: bool = False
+    hold_tolerance: float = 0.0
     stop_guard: bool = True
     name: str = "sb3"
     _env: Any = field(default=None, repr=False)
@@ -94,6 +101,10 @@ class SB3Driver:
         if self.incremental is not None:
             a = self.incremental.absolute(base_action(self._env, info), float(action[0]))
             action = np.array([a], dtype=np.float32)
+        if self.hold_tolerance > 0.0 and self._env is not None:
+            base = base_action(self._env, info)
+            if base is not None and abs(float(action[0]) - base) <= self.hold_tolerance:
+                action = np.array([base], dtype=np.float32)
         if self.stop_guard and self._env is not None:
             floor = stop_action(self._env, info)
             if floor is not None and action[0] < floor:
@@ -369,8 +380,14 @@ def load_run_driver(spec: str) -> SB3Driver:
     params = _resolved(run_dir)
     incremental = ActionMap.of(params.get("incremental_action"))
     pressure = bool(params.get("time_pressure"))
+    hold = float(params.get("hold_tolerance") or 0.0)
     return SB3Driver(
-        model, obs_rms, incremental=incremental, time_pressure=pressure, name=str(spec)
+        model,
+        obs_rms,
+        incremental=incremental,
+        time_pressure=pressure,
+        hold_tolerance=hold,
+        name=str(spec),
     )
 
 

@@ -206,6 +206,7 @@ def dagger(
     log: Any = print,
     mapping: ActionMap | None = None,
     time_pressure: bool = False,
+    hold_tolerance: float = 0.0,
 ) -> tuple[Demonstrations, list[dict[str, Any]]]:
     """DAgger from initial demonstrations; ``model`` is trained in place.
 
@@ -220,6 +221,7 @@ def dagger(
         log: Where progress lines go.
         mapping: The learner's incremental action map, if any.
         time_pressure: Whether the learner observes the time pressure (:mod:`agents.features`).
+        hold_tolerance: The learner's hold deadband (:class:`agents.drivers.SB3Driver`).
 
     Returns:
         The aggregated demonstrations and one history row per round (pairs, action error).
@@ -230,7 +232,13 @@ def dagger(
     history.append(_row(0, model, demos, mapping))
     log(f"dagger round 0: {len(demos)} pairs, action RMSE {history[-1]['action_rmse']:.4f}")
     for it in range(1, cfg.iterations + 1):
-        learner = SB3Driver(model, incremental=mapping, time_pressure=time_pressure, name="learner")
+        learner = SB3Driver(
+            model,
+            incremental=mapping,
+            time_pressure=time_pressure,
+            hold_tolerance=hold_tolerance,
+            name="learner",
+        )
         if cfg.labelling == "tail":
             states = learner_states(
                 learner,

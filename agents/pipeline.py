@@ -95,6 +95,7 @@ def imitate(args: ImitationArgs, log: Callable[[str], None] = print) -> Path:
     params = load_hyperparams(args.algo, ENV_ID, args.hyperparams)
     mapping = ActionMap.of(params.get("incremental_action"))
     pressure = bool(params.get("time_pressure"))
+    hold = float(params.get("hold_tolerance") or 0.0)
     expert = PlanOnceExpert(config.vehicle_obj(), config.map_obj())
     refs = ExpertReferences(config)
     starts = expert_start_sampler(config, refs, args.start_spread) if args.random_starts else None
@@ -137,7 +138,7 @@ def imitate(args: ImitationArgs, log: Callable[[str], None] = print) -> Path:
             bc=bc,
         )
         demos, rounds = dagger(
-            model, expert, config, demos, cfg, starts, args.seed, log, mapping, pressure
+            model, expert, config, demos, cfg, starts, args.seed, log, mapping, pressure, hold
         )
         history += rounds
     else:

@@ -57,9 +57,11 @@ CLONE_HYPERPARAMS: dict[str, Any] = {
     "policy_kwargs.net_arch": [256, 256],
     "policy_kwargs.activation_fn": "relu",
     "policy_kwargs.log_std_init": -3.0,
+    "hold_tolerance": 0.005,
 }
 """The clones' PPO policy: a network BC fits to ~0.006 action RMSE (64×64 tanh: ~0.03), and a
-small action spread (MSE cloning leaves it alone) so that fine-tuning explores near the clone."""
+small action spread (MSE cloning leaves it alone) so that fine-tuning explores near the clone,
+and a 2 kN hold deadband (0.005 of u_max) against the network's jitter when it keeps the force."""
 
 FINETUNE_HYPERPARAMS: dict[str, Any] = {**CLONE_HYPERPARAMS, "learning_rate": 1.0e-4}
 """PPO fine-tuning of the DAgger clone: the clone's network, a small step."""
@@ -186,6 +188,11 @@ def part_imitation(out: Path, quick: bool = False) -> dict[str, Any]:
     bc_dir = imitate(ImitationArgs(out=str(out / "bc-thesis-1"), **common))
     walls["bc_wall_s"] = round(time.perf_counter() - start, 1)
     rows.append(_evaluate(str(bc_dir), config, ["thesis-1"], refs, "bc", keep))
+    rows.append(
+        _evaluate(
+            str(dg_dir), config, ["thesis-1"], refs, "bc+dagger, no hold deadband", no_hold=True
+        )
+    )
     start = time.perf_counter()
     ft_dir = train(
         TrainArgs(
@@ -239,6 +246,11 @@ def part_random(out: Path, quick: bool = False) -> dict[str, Any]:
     routes = list(UNSEEN_ROUTES)
     keep: list[Evaluation] = []
     rows = [_evaluate(str(run_dir), config, routes, refs, "dagger-random (routes 2-6)", keep)]
+    rows.append(
+        _evaluate(
+            str(run_dir), config, routes, refs, "dagger-random, no hold deadband", no_hold=True
+        )
+    )
     for route in routes:
         rows.append(_evaluate(str(run_dir), config, [route], refs, "dagger-random"))
     rows.append(_evaluate("baseline:rule", config, routes, refs, "baseline:rule (2-6)", keep))
@@ -260,11 +272,15 @@ def _evaluate(
     refs: ExpertReferences,
     label: str,
     keep: list[Evaluation] | None = None,
+    no_hold: bool = False,
 ) -> dict[str, Any]:
-    """The summary row of ``spec`` (its evaluation appended to ``keep`` for the figures)."""
+    """The summary row of ``spec`` (its evaluation appended to ``keep`` for the figures;
+    ``no_hold`` switches a learned driver's hold deadband off, to show what it does)."""
     from agents.drivers import load_driver
 
     driver = load_driver(spec, config)
+    if no_hold:
+        driver.hold_tolerance = 0.0
     evaluation = evaluate_on_routes(driver, config, routes, refs, 1, name=label)
     if keep is not None:
         keep.append(evaluation)

@@ -236,12 +236,18 @@ def make_evaluator(args: TrainArgs) -> Callable[[Any], Evaluation]:
     params = resolved_config(args)
     incremental = ActionMap.of(params.get("incremental_action"))
     pressure = bool(params.get("time_pressure"))
+    hold = float(params.get("hold_tolerance") or 0.0)
 
     def evaluate(model: Any) -> Evaluation:
         vec_normalize = model.get_vec_normalize_env()
         obs_rms = vec_normalize.obs_rms if vec_normalize and vec_normalize.norm_obs else None
         driver = SB3Driver(
-            model, obs_rms, incremental=incremental, time_pressure=pressure, name=args.out
+            model,
+            obs_rms,
+            incremental=incremental,
+            time_pressure=pressure,
+            hold_tolerance=hold,
+            name=args.out,
         )
         return evaluate_on_routes(driver, config, routes, refs, args.eval_episodes)
 

@@ -84,3 +84,15 @@ def test_time_pressure_feature() -> None:
     assert time_pressure(env, late) == PRESSURE_CLIP
     obs, *_ = env.step(np.array([0.5], np.float32))
     assert env.observation_space.contains(obs)
+
+
+def test_hold_deadband_keeps_the_force_exactly() -> None:
+    env = CONFIG.make()
+    obs, info = env.reset(seed=0)
+    obs, _, _, _, info = env.step(np.array([0.4], np.float32))
+    held = SB3Driver(Constant(0.403), hold_tolerance=0.005)
+    moved = SB3Driver(Constant(0.403))
+    for driver in (held, moved):
+        driver.reset(env)
+    assert float(held.act(obs, info)[0]) == pytest.approx(info["u"] / 4e5, abs=1e-7)
+    assert float(moved.act(obs, info)[0]) == pytest.approx(0.403)
