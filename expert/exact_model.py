@@ -486,6 +486,9 @@ class ExactLP:
     def solve(self) -> ExactSolution:
         """Run HiGHS and read the solution back (SI units)."""
         h = self.h
+        # one global HiGHS scheduler per process: reset it so that a run after other solves
+        # with another thread count (expert.solve, other code) is never refused (~10 µs)
+        h.resetGlobalScheduler(True)
         h.run()
         status = h.modelStatusToString(h.getModelStatus())
         if status == "Not Set":  # HiGHS's global scheduler runs another thread count
