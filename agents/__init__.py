@@ -15,7 +15,7 @@ Modules (one idea each):
 * :mod:`agents.imitation` — behaviour cloning and DAgger in torch on SB3 policies.
 * :mod:`agents.pipeline` — ``limetime imitate``: demonstrations → BC → DAgger → clone.
 * :mod:`agents.wrappers` — the optional incremental ("hold or change") action.
-* :mod:`agents.features` — the optional time-pressure observation feature.
+* :mod:`agents.features` — optional observation features (time pressure, route preview).
 * :mod:`agents.forces` — actions ↔ forces, forces that reach a speed, the braking curve.
 * :mod:`agents.state` — the exact train state read from the environment's ``info``.
 * :mod:`agents.report` — comparison table and speed-profile figure.

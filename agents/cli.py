@@ -194,6 +194,13 @@ def _register_imitate(sub: Any) -> None:
     p.add_argument("--dagger-episodes", type=int, default=10, help="learner episodes per round")
     p.add_argument("--epochs", type=int, default=1000)
     p.add_argument("--loss", choices=("mse", "nll"), default="mse")
+    p.add_argument(
+        "--label-margin",
+        type=float,
+        default=0.0,
+        metavar="SECONDS",
+        help="the expert labels plan for the deadline minus this (default 0)",
+    )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--hyperparams", action="append", default=[], metavar="KEY=YAML")
     p.add_argument("--out", required=True, help="run folder of the clone")
@@ -218,6 +225,7 @@ def cmd_imitate(args: argparse.Namespace) -> int:
             dagger_episodes=args.dagger_episodes,
             epochs=args.epochs,
             loss=args.loss,
+            label_margin_s=args.label_margin,
             seed=args.seed,
             hyperparams=parse_overrides(args.hyperparams),
             out=args.out,

@@ -25,7 +25,7 @@ import numpy as np
 
 from agents.drivers import Driver, current_route
 from agents.envs import EnvConfig
-from agents.features import augment
+from agents.features import ObservationFeatures
 from agents.wrappers import base_action
 from limetime_env.route import Route
 
@@ -146,7 +146,7 @@ def collect_demonstrations(
     action_noise: float = 0.0,
     start_states: Sequence[dict[str, Any]] | None = None,
     max_seconds: float | None = None,
-    time_pressure: bool = False,
+    features: ObservationFeatures | None = None,
 ) -> Demonstrations:
     """Episodes labelled by ``labeller``.
 
@@ -162,8 +162,8 @@ def collect_demonstrations(
         start_states: Reset options (with ``route``) to start one episode from each, e.g.
             states the learner visited (:func:`learner_states`).
         max_seconds: Stop starting new episodes after this wall time.
-        time_pressure: Record observations with the time-pressure feature
-            (:mod:`agents.features`), for policies that use it.
+        features: Extra observation entries to record (:mod:`agents.features`), for policies
+            that use them.
     """
     env = config.make(seed=seed)
     rng = np.random.default_rng(seed)
@@ -198,7 +198,7 @@ def collect_demonstrations(
                 failures.append(f"episode {ep}, interval {info.get('interval')}: {err}")
                 break
             obs_list.append(
-                augment(obs, env, info) if time_pressure else np.asarray(obs, np.float32)
+                features.augment(obs, env, info) if features else np.asarray(obs, np.float32)
             )
             act_list.append(label)
             ep_list.append(ep)
@@ -218,7 +218,7 @@ def collect_demonstrations(
             stacklevel=2,
         )
     if not act_list:
-        dim = int(np.prod(env.observation_space.shape)) + int(time_pressure)
+        dim = int(np.prod(env.observation_space.shape)) + (features.dim if features else 0)
         return Demonstrations.empty(dim)
     return Demonstrations(
         np.stack(obs_list), np.stack(act_list), np.asarray(ep_list), np.asarray(base_list)

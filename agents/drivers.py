@@ -31,7 +31,7 @@ import numpy as np
 
 from agents.baselines import PlanDriver, RuleBasedDriver, tune_rule_based
 from agents.envs import EnvConfig
-from agents.features import augment
+from agents.features import ObservationFeatures
 from agents.forces import force_to_action, stop_action
 from agents.wrappers import ActionMap, base_action
 from limetime_env.efficiency_map import EfficiencyMap
@@ -82,7 +82,7 @@ class SB3Driver:
     epsilon: float = 1e-8
     deterministic: bool = True
     incremental: ActionMap | None = None
-    time_pressure: bool = False
+    features: ObservationFeatures = field(default_factory=ObservationFeatures)
     hold_tolerance: float = 0.0
     stop_guard: bool = True
     name: str = "sb3"
@@ -95,8 +95,8 @@ class SB3Driver:
     def act(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
         """``model.predict`` on the (normalised) observation, mapped to the environment's
         action by the run's :class:`~agents.wrappers.ActionMap` if it used one."""
-        if self.time_pressure:
-            obs = augment(obs, self._env, info)
+        if self.features:
+            obs = self.features.augment(obs, self._env, info)
         action = self._predict(obs)
         if self.incremental is not None:
             a = self.incremental.absolute(base_action(self._env, info), float(action[0]))
@@ -126,16 +126,24 @@ class SB3Driver:
 class ExpertDriver:
     """The closed-loop exact expert: re-solves from the state in ``info`` every interval
     (:class:`expert.ExpertPolicy`, one per route, shared with :func:`solve_exact_plan` so its
-    models, cuts and warm starts are reused)."""
+    models, cuts and warm starts are reused).
+
+    ``deadline_margin`` [s] > 0 makes it a *labeller that aims early*: it plans for the
+    deadline ``T − margin`` (used for demonstrations, :class:`agents.pipeline.ImitationArgs`);
+    evaluation always uses 0."""
 
     vehicle: Vehicle
     efficiency_map: EfficiencyMap | None
     name: str = "expert"
+    deadline_margin: float = 0.0
     _policy: Any = field(default=None, repr=False)
 
     def reset(self, env: Any) -> None:
         """Pick the expert of the episode's route."""
-        self._policy = expert_policy(current_route(env), self.vehicle, self.efficiency_map)
+        route = current_route(env)
+        if self.deadline_margin > 0.0:
+            route = route.with_trip_time(route.trip_time - self.deadline_margin)
+        self._policy = expert_policy(route, self.vehicle, self.efficiency_map)
 
     def act(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
         """The first action of the plan re-solved from the current state."""
@@ -162,6 +170,7 @@ class PlanOnceExpert:
     vehicle: Vehicle
     efficiency_map: EfficiencyMap | None
     name: str = "expert"
+    deadline_margin: float = 0.0
     _expert: ExpertDriver | None = field(default=None, repr=False)
     _plan: np.ndarray | None = field(default=None, repr=False)
     _start: int = field(default=0, repr=False)
@@ -169,14 +178,18 @@ class PlanOnceExpert:
     def reset(self, env: Any) -> None:
         """New episode: plan at the first action."""
         if self._expert is None:
-            self._expert = ExpertDriver(self.vehicle, self.efficiency_map)
+            self._expert = ExpertDriver(
+                self.vehicle, self.efficiency_map, deadline_margin=self.deadline_margin
+            )
         self._expert.reset(env)
         self._plan = None
 
     def act(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
         """The plan's action for the current interval."""
         k = int(info["interval"])
-        if self._plan is None:
+        if self._plan is None or k - self._start >= len(self._plan):
+            # First action, or the plan ran out: the expert's fallback from a state with no
+            # plan at all (not even a minimum-time one) is one force long — re-solve from here.
             self._plan = self._expert.tail_forces(info)
             self._start = k
         u = float(self._plan[k - self._start])
@@ -379,13 +392,12 @@ def load_run_driver(spec: str) -> SB3Driver:
             obs_rms = vec_normalize.obs_rms
     params = _resolved(run_dir)
     incremental = ActionMap.of(params.get("incremental_action"))
-    pressure = bool(params.get("time_pressure"))
     hold = float(params.get("hold_tolerance") or 0.0)
     return SB3Driver(
         model,
         obs_rms,
         incremental=incremental,
-        time_pressure=pressure,
+        features=ObservationFeatures.from_params(params),
         hold_tolerance=hold,
         name=str(spec),
     )

@@ -123,15 +123,17 @@ class EnvConfig:
 
 class RouteMixture:
     """Random routes for generalist drivers: :class:`RandomRouteSampler` s that differ in their
-    control-interval length, one drawn per route.
+    control-interval length, gradient spread and speed-limit layout, one drawn per route.
 
-    The environment's sampler draws from one interval length and from deadlines of 1.1–1.5
-    times the minimum running time; a driver meant for any line must also see shorter and
-    longer intervals, tight and slack timetables (5 % to 140 % running-time supplement), and
-    lines whose limit is the train's own maximum speed (180 km/h). The ranges
-    (:data:`MIXTURE_RANGES`) were set wide enough to contain the thesis routes' deadline
-    factors (1.08–1.96 of the minimum running time) and interval lengths (400–750 m); no
-    thesis route itself, nor its grade profile, is ever drawn or used for training.
+    The environment's sampler draws from one interval length, one gradient spread and
+    deadlines of 1.1–1.5 times the minimum running time; a driver meant for any line must also
+    see shorter and longer intervals, level lines and sustained climbs, lines with one speed
+    limit throughout and lines with many, and tight and slack timetables (5 % to 140 %
+    running-time supplement). The ranges (:data:`MIXTURE_RANGES`) were set wide enough to
+    contain the thesis routes' deadline factors (1.08–1.96 of the minimum running time),
+    interval lengths (400–750 m), gradients (up to ±10.2 ‰) held over sections of up to 6 km,
+    and their single 180 km/h limit; no thesis route itself, nor its grade profile, is ever
+    drawn or used for training.
 
     Args:
         seed: Seed of an own generator (same routes whatever the environment's seed), or
@@ -146,12 +148,16 @@ class RouteMixture:
             RandomRouteSampler(
                 length_range=r["length_range"],
                 interval_length=ds,
-                gradient_std=r["gradient_std"],
+                gradient_section_range=r["gradient_section_range"],
+                gradient_std=std,
                 max_gradient=r["max_gradient"],
+                limit_section_range=limit_sections,
                 speed_limits_kmh=r["speed_limits_kmh"],
                 time_factor_range=r["time_factor_range"],
             )
             for ds in r["interval_lengths"]
+            for std in r["gradient_stds"]
+            for limit_sections in r["limit_section_ranges"]
         )
         self.seed = seed
         self._rng = None if seed is None else np.random.default_rng(seed)
@@ -169,13 +175,17 @@ class RouteMixture:
 MIXTURE_RANGES: dict[str, Any] = {
     "length_range": (5_000.0, 16_000.0),
     "interval_lengths": (400.0, 500.0, 600.0, 750.0),
-    "gradient_std": 0.004,
+    "gradient_section_range": (400.0, 6_000.0),
+    "gradient_stds": (0.002, 0.005, 0.008),
     "max_gradient": 0.012,
+    "limit_section_ranges": ((1_000.0, 8_000.0), (20_000.0, 20_000.0)),
     "speed_limits_kmh": (80.0, 100.0, 120.0, 140.0, 160.0, 180.0),
     "time_factor_range": (1.05, 2.4),
 }
-"""Ranges of :class:`RouteMixture` (lengths [m], interval lengths [m], gradients [-], limits
-[km/h], deadline over minimum running time [-])."""
+"""Ranges of :class:`RouteMixture`: lengths [m], interval lengths [m], gradient-section lengths
+[m], gradient standard deviations and bound [-], speed-limit section lengths [m] (the second,
+longer than any route, gives one limit for the whole line), limits [km/h], deadline over
+minimum running time [-]."""
 
 
 def make_vec(
@@ -184,10 +194,10 @@ def make_vec(
     seed: int,
     vec_env: str = "dummy",
     incremental_action: Any = None,
-    time_pressure: bool = False,
+    features: Any = None,
 ) -> VecEnv:
     """``n_envs`` monitored copies of the environment, seeded ``seed, seed+1, …``
-    (wrapped in :class:`agents.features.TimePressure` and
+    (wrapped in :class:`agents.features.FeatureWrapper` for ``features`` and
     :class:`agents.wrappers.IncrementalAction` when asked).
 
     Raises:
@@ -198,7 +208,7 @@ def make_vec(
     factory = _Factory(config)
     from agents.wrappers import ActionMap
 
-    wrap = _Wrap(ActionMap.of(incremental_action), bool(time_pressure))
+    wrap = _Wrap(ActionMap.of(incremental_action), features or None)
     return make_vec_env(
         factory, n_envs=n_envs, seed=seed, vec_env_cls=VEC_ENV_CLASSES[vec_env], wrapper_class=wrap
     )
@@ -209,13 +219,13 @@ class _Wrap:
     """The agent-side wrappers of a run (picklable, for SubprocVecEnv)."""
 
     mapping: Any
-    time_pressure: bool
+    features: Any
 
     def __call__(self, env: gym.Env) -> gym.Env:
-        if self.time_pressure:
-            from agents.features import TimePressure
+        if self.features:
+            from agents.features import FeatureWrapper
 
-            env = TimePressure(env)
+            env = FeatureWrapper(env, self.features)
         if self.mapping is not None:
             from agents.wrappers import IncrementalAction
 

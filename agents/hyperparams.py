@@ -20,6 +20,8 @@ incremental_action  ``{scale: κ, deadzone: z}``: the agent outputs a change of 
                that holds the force exactly when small (:mod:`agents.wrappers`)
 time_pressure  ``true``: append the time-pressure feature to the observation
                (:mod:`agents.features`)
+route_preview  ``true``: append the route preview (required speed, rest-of-route and
+               distance-window gradients and limits; :mod:`agents.features`)
 hold_tolerance action change [action units] below which a learned driver holds the previous
                force exactly at evaluation (:class:`agents.drivers.SB3Driver`)
 env_kwargs     extra ``gym.make`` arguments of the *training* environments only, e.g.
@@ -79,6 +81,7 @@ _OWN_KEYS = (
     "env_kwargs",
     "incremental_action",
     "time_pressure",
+    "route_preview",
     "hold_tolerance",
 )
 

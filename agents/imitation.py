@@ -4,9 +4,10 @@
 here; they are small on purpose.)
 
 * :func:`behaviour_cloning` fits an SB3 policy's deterministic action to the expert's by mean
-  squared error (``loss="mse"``, any SB3 algorithm: PPO/A2C means, SAC/TQC/TD3/DDPG actors) or
-  maximises the log-likelihood of the expert's action under the policy's Gaussian
-  (``loss="nll"``, PPO/A2C: also fits the action spread).
+  squared error of the applied action (:func:`applied_mse`; ``loss="mse"``, any SB3
+  algorithm: PPO/A2C means, SAC/TQC/TD3/DDPG actors) or maximises the log-likelihood of the
+  expert's action under the policy's Gaussian (``loss="nll"``, PPO/A2C: also fits the action
+  spread).
 * :func:`dagger` (Ross, Gordon & Bagnell, 2011): clone the expert's demonstrations, then
   repeatedly let the *learner* drive (with a little action noise), have the closed-loop expert
   label every state it visits, aggregate, and re-fit.
@@ -32,6 +33,7 @@ import yaml
 from agents.demonstrations import Demonstrations, collect_demonstrations, learner_states
 from agents.drivers import Driver, SB3Driver
 from agents.envs import EnvConfig
+from agents.features import FeatureWrapper, ObservationFeatures
 from agents.hyperparams import ALGOS, ENV_ID, algo_kwargs, load_hyperparams
 from agents.wrappers import ActionMap
 
@@ -62,10 +64,9 @@ def new_model(
     from stable_baselines3.common.vec_env import DummyVecEnv
 
     params = load_hyperparams(algo, ENV_ID, hyperparams)
-    if params.get("time_pressure"):
-        from agents.features import TimePressure
-
-        env = DummyVecEnv([lambda: TimePressure(config.make())])
+    features = ObservationFeatures.from_params(params)
+    if features:
+        env = DummyVecEnv([lambda: FeatureWrapper(config.make(), features)])
     else:
         env = DummyVecEnv([config.make])
     kwargs = algo_kwargs(algo, params, n_actions=int(env.action_space.shape[0]))
@@ -104,6 +105,23 @@ def action_error(model: Any, demos: Demonstrations, mapping: ActionMap | None = 
             ]
         )
     return float(np.sqrt(np.mean((pred - demos.actions[:, 0]) ** 2)))
+
+
+def applied_mse(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """Mean square error of the *applied* action: the environment clips actions to
+    ``[-1, 1]``, so a target at a bound (full traction, full braking) is met by any output at
+    or beyond it, and only outputs short of it are charged. (Plain MSE would pull such outputs
+    back to the bound from both sides and leave half of them a little short: full traction
+    read as 99 %, time lost on every tight timetable.) Targets inside the bounds: plain MSE.
+    """
+    err = pred - target
+    err = torch.where(target >= 1.0 - BOUND_TOL, torch.clamp(err, max=0.0), err)
+    err = torch.where(target <= -1.0 + BOUND_TOL, torch.clamp(err, min=0.0), err)
+    return torch.mean(err**2)
+
+
+BOUND_TOL = 1e-6
+"""Targets within this of ±1 count as at the bound (:func:`applied_mse`)."""
 
 
 def behaviour_cloning(
@@ -151,7 +169,7 @@ def behaviour_cloning(
             idx = order[start : start + cfg.batch_size]
             if cfg.loss == "mse":
                 pred = policy_action(policy, obs[idx]).reshape(act[idx].shape)
-                loss = torch.mean((pred - act[idx]) ** 2)
+                loss = applied_mse(pred, act[idx])
             else:
                 dist = policy.get_distribution(obs[idx])
                 loss = -dist.log_prob(act[idx]).mean()
@@ -205,7 +223,7 @@ def dagger(
     seed: int = 0,
     log: Any = print,
     mapping: ActionMap | None = None,
-    time_pressure: bool = False,
+    features: ObservationFeatures | None = None,
     hold_tolerance: float = 0.0,
 ) -> tuple[Demonstrations, list[dict[str, Any]]]:
     """DAgger from initial demonstrations; ``model`` is trained in place.
@@ -220,7 +238,7 @@ def dagger(
         seed: Seed of the rounds.
         log: Where progress lines go.
         mapping: The learner's incremental action map, if any.
-        time_pressure: Whether the learner observes the time pressure (:mod:`agents.features`).
+        features: The learner's extra observation entries (:mod:`agents.features`).
         hold_tolerance: The learner's hold deadband (:class:`agents.drivers.SB3Driver`).
 
     Returns:
@@ -235,7 +253,7 @@ def dagger(
         learner = SB3Driver(
             model,
             incremental=mapping,
-            time_pressure=time_pressure,
+            features=features or ObservationFeatures(),
             hold_tolerance=hold_tolerance,
             name="learner",
         )
@@ -255,7 +273,7 @@ def dagger(
                 seed + 1000 * it,
                 start_states=states,
                 max_seconds=cfg.max_seconds_per_round,
-                time_pressure=time_pressure,
+                features=features,
             )
         elif cfg.labelling == "closed_loop":
             new = collect_demonstrations(
@@ -267,7 +285,7 @@ def dagger(
                 actor=learner,
                 action_noise=cfg.action_noise,
                 max_seconds=cfg.max_seconds_per_round,
-                time_pressure=time_pressure,
+                features=features,
             )
         else:
             raise ValueError(f"labelling {cfg.labelling!r} is not 'closed_loop' or 'tail'")

@@ -24,6 +24,7 @@ from agents.demonstrations import collect_demonstrations, random_start
 from agents.drivers import PlanOnceExpert
 from agents.envs import EnvConfig
 from agents.evaluate import ExpertReferences
+from agents.features import ObservationFeatures
 from agents.hyperparams import ENV_ID, load_hyperparams
 from agents.imitation import (
     BCConfig,
@@ -55,6 +56,7 @@ class ImitationArgs:
     dagger_states: int | None = 5
     action_noise: float = 0.05
     start_spread: float = 0.15
+    label_margin_s: float = 0.0
     demo_minutes: float | None = None
     round_minutes: float | None = None
     pretrain_episodes: int = 0
@@ -94,9 +96,11 @@ def imitate(args: ImitationArgs, log: Callable[[str], None] = print) -> Path:
     config = args.env_config
     params = load_hyperparams(args.algo, ENV_ID, args.hyperparams)
     mapping = ActionMap.of(params.get("incremental_action"))
-    pressure = bool(params.get("time_pressure"))
+    features = ObservationFeatures.from_params(params)
     hold = float(params.get("hold_tolerance") or 0.0)
-    expert = PlanOnceExpert(config.vehicle_obj(), config.map_obj())
+    expert = PlanOnceExpert(
+        config.vehicle_obj(), config.map_obj(), deadline_margin=args.label_margin_s
+    )
     refs = ExpertReferences(config)
     starts = expert_start_sampler(config, refs, args.start_spread) if args.random_starts else None
     budget = None if args.demo_minutes is None else 60.0 * args.demo_minutes
@@ -104,7 +108,7 @@ def imitate(args: ImitationArgs, log: Callable[[str], None] = print) -> Path:
     # From the route start the expert is deterministic: one episode per fixed route suffices.
     n_plain = args.episodes if config.is_random else 1
     demos = collect_demonstrations(
-        expert, config, n_plain, args.seed, None, max_seconds=budget, time_pressure=pressure
+        expert, config, n_plain, args.seed, None, max_seconds=budget, features=features
     )
     if starts is not None:
         left = None if budget is None else max(budget - (time.perf_counter() - start), 0.0)
@@ -115,7 +119,7 @@ def imitate(args: ImitationArgs, log: Callable[[str], None] = print) -> Path:
             args.seed + 1,
             starts,
             max_seconds=left,
-            time_pressure=pressure,
+            features=features,
         )
     log(
         f"demonstrations: {len(demos)} pairs, {demos.n_episodes} episodes, "
@@ -125,7 +129,7 @@ def imitate(args: ImitationArgs, log: Callable[[str], None] = print) -> Path:
     bc = BCConfig(epochs=args.epochs, loss=args.loss, seed=args.seed)
     history: list[dict[str, Any]] = []
     if args.pretrain_episodes > 0:
-        history.append(pretrain(model, args, mapping, pressure, log))
+        history.append(pretrain(model, args, mapping, features, log))
     if args.dagger_rounds > 0:
         cfg = DaggerConfig(
             iterations=args.dagger_rounds,
@@ -138,7 +142,7 @@ def imitate(args: ImitationArgs, log: Callable[[str], None] = print) -> Path:
             bc=bc,
         )
         demos, rounds = dagger(
-            model, expert, config, demos, cfg, starts, args.seed, log, mapping, pressure, hold
+            model, expert, config, demos, cfg, starts, args.seed, log, mapping, features, hold
         )
         history += rounds
     else:
@@ -174,7 +178,7 @@ def pretrain(
     model: Any,
     args: ImitationArgs,
     mapping: ActionMap | None,
-    pressure: bool,
+    features: ObservationFeatures,
     log: Callable[[str], None],
 ) -> dict[str, Any]:
     """Clone the literature-energy expert first (BC + ``pretrain_rounds`` DAgger rounds).
@@ -186,9 +190,14 @@ def pretrain(
     """
     start = time.perf_counter()
     config = args.env_config
-    teacher = PlanOnceExpert(config.vehicle_obj(), None, name="expert (no map)")
+    teacher = PlanOnceExpert(
+        config.vehicle_obj(),
+        None,
+        name="expert (no map)",
+        deadline_margin=args.label_margin_s,
+    )
     demos = collect_demonstrations(
-        teacher, config, args.pretrain_episodes, args.seed + 7, time_pressure=pressure
+        teacher, config, args.pretrain_episodes, args.seed + 7, features=features
     )
     bc = BCConfig(epochs=args.pretrain_epochs, loss=args.loss, seed=args.seed)
     cfg = DaggerConfig(
@@ -200,7 +209,7 @@ def pretrain(
         bc=bc,
     )
     demos, _ = dagger(
-        model, teacher, config, demos, cfg, None, args.seed + 7, log, mapping, pressure
+        model, teacher, config, demos, cfg, None, args.seed + 7, log, mapping, features
     )
     row = {
         "round": "pretrain",
@@ -240,6 +249,8 @@ def _command(args: ImitationArgs) -> str:
         str(args.epochs),
         "--loss",
         args.loss,
+        "--label-margin",
+        f"{args.label_margin_s:g}",
         "--seed",
         str(args.seed),
         "--out",

@@ -38,9 +38,12 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from agents.envs import EnvConfig
 from agents.evaluate import Evaluation, ExpertReferences, evaluate_on_routes
 from agents.report import comparison_table, speed_profile_figure
+from limetime_env.route import Route
 
 RL_MINUTES = 14.0
 """Wall-time cap of the from-scratch RL run [min], evaluations and the expert reference solve
@@ -63,10 +66,29 @@ CLONE_HYPERPARAMS: dict[str, Any] = {
 small action spread (MSE cloning leaves it alone) so that fine-tuning explores near the clone,
 and a 2 kN hold deadband (0.005 of u_max) against the network's jitter when it keeps the force."""
 
+RANDOM_HYPERPARAMS: dict[str, Any] = {
+    **CLONE_HYPERPARAMS,
+    "time_pressure": True,
+    "route_preview": True,
+}
+"""The random-route clone: the clones' policy, observing the rest of the trip too
+(:mod:`agents.features`: time pressure and route preview), which a driver of unseen lines
+needs and a single-route clone does not."""
+
+RANDOM_LABEL_MARGIN_S = 0.5
+"""The random-route clone's labeller plans for the deadline minus this [s]: a clone's timing
+error of about a second is then absorbed within the on-time tolerance (1 s) instead of half
+its trips landing just beyond it. Its price in the labels' objective, measured on the 10
+held-out random routes (:func:`held_out_routes`): 0.05–0.65 % for 1 s, 0.10–1.32 % for 2 s,
+linear, so about 0.02–0.33 % for 0.5 s (most on short tight trips)."""
+
 FINETUNE_HYPERPARAMS: dict[str, Any] = {**CLONE_HYPERPARAMS, "learning_rate": 1.0e-4}
 """PPO fine-tuning of the DAgger clone: the clone's network, a small step."""
 
 THESIS_MAP = "thesis-table9"
+HELD_OUT_SEED = 20_261_212
+"""Seed of the held-out random routes (:func:`held_out_routes`)."""
+
 UNSEEN_ROUTES = ("thesis-2", "thesis-3", "thesis-4", "thesis-5", "thesis-6")
 PARTS = ("rl", "imitation", "random")
 
@@ -86,9 +108,11 @@ def _budget(quick: bool) -> dict[str, Any]:
             "random_demo_minutes": 0.5,
             "random_round_minutes": 0.3,
             "random_rounds": 1,
+            "random_dagger_episodes": 2,
             "random_epochs": 5,
             "pretrain_episodes": 10,
             "pretrain_epochs": 5,
+            "held_out_routes": 2,
         }
     return {
         "rl_minutes": RL_MINUTES,
@@ -100,12 +124,14 @@ def _budget(quick: bool) -> dict[str, Any]:
         "epochs": 1000,
         "finetune_minutes": 2.0,
         "random_episodes": 400,
-        "random_demo_minutes": 4.0,
-        "random_round_minutes": 1.5,
-        "random_rounds": 2,
-        "random_epochs": 150,
+        "random_demo_minutes": 2.5,
+        "random_round_minutes": 2.5,
+        "random_rounds": 9,
+        "random_dagger_episodes": 60,
+        "random_epochs": 60,
         "pretrain_episodes": 400,
         "pretrain_epochs": 100,
+        "held_out_routes": 10,
     }
 
 
@@ -229,10 +255,11 @@ def part_random(out: Path, quick: bool = False) -> dict[str, Any]:
             episodes=b["random_episodes"],
             random_starts=True,
             dagger_rounds=b["random_rounds"],
-            dagger_episodes=b["dagger_episodes"] * 3,
+            dagger_episodes=b["random_dagger_episodes"],
+            label_margin_s=RANDOM_LABEL_MARGIN_S,
             epochs=b["random_epochs"],
             seed=0,
-            hyperparams=dict(CLONE_HYPERPARAMS),
+            hyperparams=dict(RANDOM_HYPERPARAMS),
             demo_minutes=b["random_demo_minutes"],
             round_minutes=b["random_round_minutes"],
             pretrain_episodes=b["pretrain_episodes"],
@@ -254,6 +281,10 @@ def part_random(out: Path, quick: bool = False) -> dict[str, Any]:
     for route in routes:
         rows.append(_evaluate(str(run_dir), config, [route], refs, "dagger-random"))
     rows.append(_evaluate("baseline:rule", config, routes, refs, "baseline:rule (2-6)", keep))
+    held_out = held_out_routes(b["held_out_routes"])
+    label = f"({len(held_out)} held-out random)"
+    rows.append(_evaluate(str(run_dir), config, held_out, refs, f"dagger-random {label}"))
+    rows.append(_evaluate("baseline:rule", config, held_out, refs, f"baseline:rule {label}"))
     figures = _figures(keep, config, routes, refs, out, "random")
     return {
         "part": "random",
@@ -265,10 +296,21 @@ def part_random(out: Path, quick: bool = False) -> dict[str, Any]:
     }
 
 
+def held_out_routes(n: int) -> list[Route]:
+    """``n`` random routes of the training mixture from a generator the training never uses
+    (seed :data:`HELD_OUT_SEED`): how the random-route clone does inside its own
+    distribution, beside the thesis routes outside it."""
+    from agents.envs import RouteMixture
+    from limetime_env.vehicle import Vehicle
+
+    mixture, vehicle = RouteMixture(seed=HELD_OUT_SEED), Vehicle.preset("thesis")
+    return [mixture(np.random.default_rng(0), vehicle) for _ in range(n)]
+
+
 def _evaluate(
     spec: str,
     config: EnvConfig,
-    routes: list[str],
+    routes: list[str] | list[Route],
     refs: ExpertReferences,
     label: str,
     keep: list[Evaluation] | None = None,

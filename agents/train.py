@@ -38,6 +38,7 @@ import yaml
 from agents.drivers import SB3Driver
 from agents.envs import EnvConfig, make_vec
 from agents.evaluate import Evaluation, ExpertReferences, evaluate_on_routes
+from agents.features import ObservationFeatures
 from agents.hyperparams import ALGOS, ENV_ID, algo_kwargs, load_hyperparams
 from agents.wrappers import ActionMap
 from limetime_env.route import Route
@@ -235,7 +236,6 @@ def make_evaluator(args: TrainArgs) -> Callable[[Any], Evaluation]:
     refs = ExpertReferences(config, required=False) if args.expert_reference else None
     params = resolved_config(args)
     incremental = ActionMap.of(params.get("incremental_action"))
-    pressure = bool(params.get("time_pressure"))
     hold = float(params.get("hold_tolerance") or 0.0)
 
     def evaluate(model: Any) -> Evaluation:
@@ -245,7 +245,7 @@ def make_evaluator(args: TrainArgs) -> Callable[[Any], Evaluation]:
             model,
             obs_rms,
             incremental=incremental,
-            time_pressure=pressure,
+            features=ObservationFeatures.from_params(params),
             hold_tolerance=hold,
             name=args.out,
         )
@@ -292,7 +292,7 @@ def train(args: TrainArgs, argv: list[str] | None = None) -> Path:
         args.seed,
         args.vec_env,
         params.get("incremental_action"),
-        bool(params.get("time_pressure")),
+        ObservationFeatures.from_params(params),
     )
     if params.get("normalize"):
         env = VecNormalize(env, **params["normalize"])

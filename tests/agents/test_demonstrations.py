@@ -32,3 +32,26 @@ def test_minari_dataset_round_trip(tmp_path: Path, monkeypatch, rule_labeller) -
     assert episode.infos["v"][0] == 0.0 and episode.infos["interval"][-1] == 20
     env = dataset.recover_environment()
     assert env.spec.id == "LiMETIME-v0"
+
+
+def test_plan_once_expert_re_solves_when_its_plan_runs_out() -> None:
+    """The expert's fallback (no plan from a state) is one force long: the next interval
+    must re-solve instead of indexing past it."""
+    import numpy as np
+
+    from agents.drivers import PlanOnceExpert
+    from limetime_env import Vehicle
+
+    class Stub:
+        calls: list[int] = []
+
+        def tail_forces(self, info):
+            self.calls.append(int(info["interval"]))
+            return np.array([1000.0 * (len(self.calls))])
+
+    expert = PlanOnceExpert(Vehicle.preset("thesis"), None)
+    expert._expert = Stub()
+    for k in (3, 4, 5):
+        action = expert.act(np.zeros(22), {"interval": k, "v": 10.0})
+        assert np.isfinite(action).all()
+    assert expert._expert.calls == [3, 4, 5]

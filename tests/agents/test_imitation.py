@@ -77,3 +77,19 @@ def test_cloning_nothing_is_an_error() -> None:
     model = new_model("ppo", CONFIG, {"policy_kwargs.net_arch": [4]}, seed=0)
     with pytest.raises(ValueError, match="at least one demonstration"):
         behaviour_cloning(model, Demonstrations.empty(22))
+
+
+def test_applied_mse_charges_only_outputs_short_of_a_bound() -> None:
+    import torch
+
+    from agents.imitation import applied_mse
+
+    target = torch.tensor([1.0, 1.0, -1.0, -1.0, 0.5, 0.5])
+    pred = torch.tensor([1.3, 0.9, -1.4, -0.8, 0.7, 1.5])
+    expected = (0.0 + 0.01 + 0.0 + 0.04 + 0.04 + 1.0) / 6  # beyond a bound target: free
+    assert float(applied_mse(pred, target)) == pytest.approx(expected)
+    pred.requires_grad_(True)
+    applied_mse(pred, target).backward()
+    assert pred.grad is not None
+    assert pred.grad[0] == 0.0 and pred.grad[2] == 0.0  # met bounds pull nothing
+    assert pred.grad[1] < 0.0 and pred.grad[3] > 0.0 and pred.grad[5] > 0.0

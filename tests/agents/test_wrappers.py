@@ -72,9 +72,9 @@ def test_bad_map() -> None:
 
 
 def test_time_pressure_feature() -> None:
-    from agents.features import PRESSURE_CLIP, TimePressure, time_pressure
+    from agents.features import PRESSURE_CLIP, FeatureWrapper, ObservationFeatures, time_pressure
 
-    env = TimePressure(CONFIG.make())
+    env = FeatureWrapper(CONFIG.make(), ObservationFeatures(("time_pressure",)))
     obs, info = env.reset(seed=0)
     assert obs.shape == (23,) and env.observation_space.contains(obs)
     p0 = float(obs[-1])
