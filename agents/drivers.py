@@ -32,7 +32,7 @@ import numpy as np
 from agents.baselines import PlanDriver, RuleBasedDriver, tune_rule_based
 from agents.envs import EnvConfig
 from agents.features import ObservationFeatures
-from agents.forces import force_to_action, stop_action
+from agents.forces import arrival_action, curve_action, force_to_action, stop_action
 from agents.wrappers import ActionMap, base_action
 from limetime_env.efficiency_map import EfficiencyMap
 from limetime_env.route import Route
@@ -69,6 +69,21 @@ class SB3Driver:
     half its trips on that last action alone. With the guard the last interval is the
     station-stopping controller's, as on real trains.
 
+    Arrival guard (``arrival_guard``, on by default): in the second-to-last interval the driver
+    applies at least the action after which the exact stop still arrives by the deadline
+    (:func:`agents.forces.arrival_action`). The last interval's duration hangs on the speed it
+    is entered with (1 km/h less at 40 km/h costs 2.5 s over 500 m), so a network's small
+    speed error there decides punctuality within the 1 s tolerance.
+
+    Braking-curve guard (``curve_guard``, on by default): the driver never ends an interval
+    above the braking curve, from which full braking still keeps every later limit and stops
+    at the platform (:func:`agents.forces.curve_action`), as a train-protection system
+    supervises a driver; the environment's own protection looks one interval ahead only.
+
+    The guards only ever move an action by the least that their rule needs, and report nothing
+    to the environment: its ``interventions`` count stays the environment's own. Results show
+    learned drivers with and without the arrival and braking-curve guards.
+
     Hold deadband (``hold_tolerance``, from the run's hyperparameters; 0 = off): an action
     within that distance of the one that re-applies the previous force *is* that action. The
     comfort term charges 0.5 MJ per kN of change, so the last-digit jitter of a network that
@@ -85,6 +100,8 @@ class SB3Driver:
     features: ObservationFeatures = field(default_factory=ObservationFeatures)
     hold_tolerance: float = 0.0
     stop_guard: bool = True
+    arrival_guard: bool = True
+    curve_guard: bool = True
     name: str = "sb3"
     _env: Any = field(default=None, repr=False)
 
@@ -105,6 +122,14 @@ class SB3Driver:
             base = base_action(self._env, info)
             if base is not None and abs(float(action[0]) - base) <= self.hold_tolerance:
                 action = np.array([base], dtype=np.float32)
+        if self.arrival_guard and self._env is not None:
+            floor = arrival_action(self._env, info, float(action[0]))
+            if floor is not None:
+                action = np.array([floor], dtype=np.float32)
+        if self.curve_guard and self._env is not None:
+            ceiling = curve_action(self._env, info, float(action[0]))
+            if ceiling is not None:
+                action = np.array([ceiling], dtype=np.float32)
         if self.stop_guard and self._env is not None:
             floor = stop_action(self._env, info)
             if floor is not None and action[0] < floor:

@@ -8,6 +8,7 @@ at the speed the interval starts with (issue 3): ``a > 0`` → ``a · traction_f
 
 from __future__ import annotations
 
+import copy
 import math
 from typing import Any
 
@@ -130,3 +131,93 @@ def stop_action(env: Any, info: dict[str, Any]) -> float | None:
         traction, braking = available_forces(base.vehicle, v)
         u = force_to_reach(course.stepper, i, E0, target, -braking, traction)
     return float(np.clip(base.force_to_action(u, math.sqrt(2.0 * E0)), -1.0, 1.0))
+
+
+ARRIVAL_BISECTION_STEPS = 24
+"""Bisection steps of :func:`arrival_action` on an action range of at most 2 (~1e-7)."""
+
+
+def arrival_action(env: Any, info: dict[str, Any], action: float) -> float | None:
+    """In the second-to-last interval, the smallest action ``≥ action`` after which the
+    train, stopping exactly in the last interval (:func:`stop_action`), still arrives by the
+    deadline; ``None`` elsewhere, or when ``action`` itself arrives in time.
+
+    Why this interval: the last one has no freedom left (one constant force that stops the
+    train at the platform), and its duration is ``≈ 2 Δs / v`` for the speed ``v`` it starts
+    with, so the arrival time hangs on the second-to-last action: on a 500 m last interval
+    entered at 40 km/h, 1 km/h less is 2.5 s later. Every candidate is tried on a copy of the
+    environment itself (its rules included), so the answer is exact. If no action arrives in
+    time, full traction (the earliest arrival) is returned.
+    """
+    base = env.unwrapped
+    course = base.course
+    i = int(info["interval"])
+    if course is None or course.n < 2 or i != course.n - 2:
+        return None
+    deadline = float(base.route.trip_time)
+
+    def arrival(a: float) -> float:
+        sim = copy.deepcopy(base)
+        _, _, terminated, truncated, step_info = sim.step(np.array([a], dtype=np.float32))
+        if terminated or truncated:  # a stall or an overrun in this interval: never in time
+            return math.inf
+        stop = stop_action(sim, step_info)
+        _, _, _, _, step_info = sim.step(np.array([stop], dtype=np.float32))
+        return float(step_info["t"])
+
+    lo = float(np.clip(action, -1.0, 1.0))
+    if arrival(lo) <= deadline:
+        return None
+    hi = 1.0
+    if arrival(hi) > deadline:
+        return hi
+    for _ in range(ARRIVAL_BISECTION_STEPS):
+        mid = 0.5 * (lo + hi)
+        if arrival(mid) <= deadline:
+            hi = mid
+        else:
+            lo = mid
+    return hi
+
+
+_CURVES: dict[int, tuple[Any, np.ndarray]] = {}
+"""Braking curves per course (keyed by ``id``, the course kept alive beside its curve)."""
+
+
+def course_braking_curve(course: Any, v_end: float) -> np.ndarray:
+    """:func:`braking_curve` of an environment's course (cached per course)."""
+    entry = _CURVES.get(id(course))
+    if entry is None or entry[0] is not course:
+        if len(_CURVES) >= 64:
+            _CURVES.pop(next(iter(_CURVES)))
+        entry = (course, braking_curve(course.stepper, 0.5 * v_end**2))
+        _CURVES[id(course)] = entry
+    return entry[1]
+
+
+def curve_action(env: Any, info: dict[str, Any], action: float) -> float | None:
+    """The largest action ``≤ action`` that ends the interval on or below the braking curve
+    (:func:`braking_curve`: from there full braking still keeps every later speed limit and
+    stops at the platform); ``None`` when ``action`` already does, and in the last interval
+    (the stop guard's, :func:`stop_action`).
+
+    The environment's protection looks one interval ahead only (it meets the bound at the
+    interval's end); a train carried above the braking curve reaches a lower limit or the
+    platform too fast for full braking: an overspeed or an overrun, the trip failed. This is
+    the supervision a real train-protection system applies.
+    """
+    base = env.unwrapped
+    course = base.course
+    i = int(info["interval"])
+    if course is None or i >= course.n - 1:
+        return None
+    cap = float(course_braking_curve(course, float(base.route.v_end))[i + 1])
+    E0 = float(info["E"])
+    v = math.sqrt(2.0 * max(E0, 0.0))
+    traction, braking = available_forces(base.vehicle, v)
+    a = float(np.clip(action, -1.0, 1.0))
+    u = a * (traction if a >= 0.0 else braking)
+    if end_energy(course.stepper, i, E0, u) <= cap:
+        return None
+    u = force_to_reach(course.stepper, i, E0, cap, -braking, u)
+    return min(force_to_action(base.vehicle, v, u), a)

@@ -14,10 +14,13 @@ parallel processes ``--only rl`` and ``--only imitation --only random``, then
 * ``imitation`` — behaviour cloning on expert demonstrations (the route start and random
   start states near the expert's path), then DAgger rounds in which the expert restarts from
   states the clone visited, on route 1; then PPO fine-tuning of the DAgger clone (2 min).
-* ``random`` — a clone trained on **random routes only** (:class:`agents.envs.RouteMixture`):
-  pretrained on 400 routes of the fast map-less exact expert, then expert demonstrations and
-  DAgger with the map (time-boxed), evaluated on thesis routes 2–6 it never saw; the
-  rule-based driver alongside.
+* ``random`` — a clone trained on **random routes only** (:class:`agents.envs.RouteMixture`),
+  observing the rest of the trip too (:data:`RANDOM_HYPERPARAMS`: time pressure and route
+  preview, :mod:`agents.features`): pretrained on 400 routes of the fast map-less exact
+  expert, then expert demonstrations and nine DAgger rounds with the map (time-boxed; the
+  labels aim :data:`RANDOM_LABEL_MARGIN_S` early), evaluated on thesis routes 2–6 it never
+  saw and on 10 held-out random routes (:func:`held_out_routes`); the rule-based driver
+  alongside.
 
 Every number is measured by :func:`agents.evaluate.evaluate_policy` in the environment, with
 the exact expert's replayed plan as yardstick (``gap_pct``). Nothing is tuned on the
@@ -158,8 +161,12 @@ def part_rl(out: Path, quick: bool = False) -> dict[str, Any]:
     refs = ExpertReferences(config)
     keep: list[Evaluation] = []
     route = ["thesis-1"]
+    best = f"{run_dir}/best"
     rows = [
-        _evaluate(f"{run_dir}/best", config, route, refs, f"{RL_ALGO} (best eval)", keep),
+        _evaluate(best, config, route, refs, f"{RL_ALGO} (best eval)", keep),
+        _evaluate(
+            best, config, route, refs, f"{RL_ALGO} (best eval), stop guard only", guards=False
+        ),
         _evaluate(str(run_dir), config, route, refs, f"{RL_ALGO} (final)", keep),
     ]
     for spec in ("expert", "plan", "plan:limetime", "baseline:rule"):
@@ -219,6 +226,11 @@ def part_imitation(out: Path, quick: bool = False) -> dict[str, Any]:
             str(dg_dir), config, ["thesis-1"], refs, "bc+dagger, no hold deadband", no_hold=True
         )
     )
+    rows.append(
+        _evaluate(
+            str(dg_dir), config, ["thesis-1"], refs, "bc+dagger, stop guard only", guards=False
+        )
+    )
     start = time.perf_counter()
     ft_dir = train(
         TrainArgs(
@@ -275,6 +287,11 @@ def part_random(out: Path, quick: bool = False) -> dict[str, Any]:
     rows = [_evaluate(str(run_dir), config, routes, refs, "dagger-random (routes 2-6)", keep)]
     rows.append(
         _evaluate(
+            str(run_dir), config, routes, refs, "dagger-random, stop guard only", guards=False
+        )
+    )
+    rows.append(
+        _evaluate(
             str(run_dir), config, routes, refs, "dagger-random, no hold deadband", no_hold=True
         )
     )
@@ -284,6 +301,16 @@ def part_random(out: Path, quick: bool = False) -> dict[str, Any]:
     held_out = held_out_routes(b["held_out_routes"])
     label = f"({len(held_out)} held-out random)"
     rows.append(_evaluate(str(run_dir), config, held_out, refs, f"dagger-random {label}"))
+    rows.append(
+        _evaluate(
+            str(run_dir),
+            config,
+            held_out,
+            refs,
+            f"dagger-random {label}, stop guard only",
+            guards=False,
+        )
+    )
     rows.append(_evaluate("baseline:rule", config, held_out, refs, f"baseline:rule {label}"))
     figures = _figures(keep, config, routes, refs, out, "random")
     return {
@@ -315,14 +342,18 @@ def _evaluate(
     label: str,
     keep: list[Evaluation] | None = None,
     no_hold: bool = False,
+    guards: bool = True,
 ) -> dict[str, Any]:
     """The summary row of ``spec`` (its evaluation appended to ``keep`` for the figures;
-    ``no_hold`` switches a learned driver's hold deadband off, to show what it does)."""
+    ``no_hold`` switches a learned driver's hold deadband off, ``guards=False`` its arrival
+    and braking-curve guards (the stop guard stays), to show what they do)."""
     from agents.drivers import load_driver
 
     driver = load_driver(spec, config)
     if no_hold:
         driver.hold_tolerance = 0.0
+    if not guards:
+        driver.arrival_guard = driver.curve_guard = False
     evaluation = evaluate_on_routes(driver, config, routes, refs, 1, name=label)
     if keep is not None:
         keep.append(evaluation)
