@@ -16,7 +16,8 @@ Modules (one idea each):
 * :mod:`agents.pipeline` — ``limetime imitate``: demonstrations → BC → DAgger → clone.
 * :mod:`agents.wrappers` — the optional incremental ("hold or change") action.
 * :mod:`agents.features` — optional observation features (time pressure, route preview).
-* :mod:`agents.forces` — actions ↔ forces, forces that reach a speed, the braking curve.
+* :mod:`agents.forces` — actions ↔ forces, forces that reach a speed, the braking curve, and
+  the learned drivers' station-approach guards (stop, arrival, braking curve).
 * :mod:`agents.state` — the exact train state read from the environment's ``info``.
 * :mod:`agents.report` — comparison table and speed-profile figure.
 * :mod:`agents.results` — ``limetime results``: the headline numbers, one command.

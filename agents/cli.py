@@ -144,6 +144,12 @@ def _register_evaluate(sub: Any) -> None:
         help="PNG of the speed profiles (default with several models: speed_profiles.png)",
     )
     p.add_argument("--no-expert", action="store_true", help="skip the expert comparison")
+    p.add_argument(
+        "--no-guards",
+        action="store_true",
+        help="learned drivers without their arrival and braking-curve guards (the stop guard "
+        "stays; agents.drivers.SB3Driver)",
+    )
     p.set_defaults(func=cmd_evaluate)
 
 
@@ -160,6 +166,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     evaluations = []
     for spec in args.model:
         driver = load_driver(spec, config)
+        if args.no_guards and hasattr(driver, "arrival_guard"):
+            driver.arrival_guard = driver.curve_guard = False
         evaluations.append(
             evaluate_on_routes(driver, config, routes, refs, args.episodes, name=spec)
         )

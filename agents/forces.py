@@ -1,4 +1,6 @@
-"""Force arithmetic shared by the baselines: actions ↔ forces, forces that reach a speed.
+"""Force arithmetic shared by the baselines: actions ↔ forces, forces that reach a speed, the
+braking curve; and the learned drivers' guards built on them (:func:`stop_action`,
+:func:`arrival_action`, :func:`curve_action`).
 
 Pure functions over a :class:`~limetime_env.simulator.IntervalStepper` (the simulator's own
 exact interval step), no Gym. The environment's action is a fraction of the force available

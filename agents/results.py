@@ -4,8 +4,8 @@
 
 Three parts, each writing ``<out>/<part>.json`` and its run folders; the command then prints
 one table from every part found in ``<out>`` (so parts may also run separately, e.g. in two
-parallel processes ``--only rl`` and ``--only imitation --only random``, then
-``--only report``; about 15 minutes that way, 30 one after the other):
+parallel processes ``--only rl --only imitation`` and ``--only random``, then
+``--only report``; about 20 minutes that way, 33 one after the other):
 
 * ``rl`` — thesis route 1, Table 9 map: PPO trained **from scratch** for at most
   :data:`RL_MINUTES` minutes of wall time on this machine (torch 1 thread), evaluated with the
@@ -26,10 +26,12 @@ Every number is measured by :func:`agents.evaluate.evaluate_policy` in the envir
 the exact expert's replayed plan as yardstick (``gap_pct``). Nothing is tuned on the
 evaluation routes except where stated: the best-checkpoint choice of the ``rl`` and fine-tuning
 runs uses their training route, which is also their evaluation route (a single fixed route is
-the task there); the random-route ranges were widened to contain the deadline factors and
-interval lengths of the thesis routes (:class:`agents.envs.RouteMixture`). Learned drivers
-keep the stop guard of :class:`agents.drivers.SB3Driver` (never brake more in the last
-interval than stopping exactly at the platform needs).
+the task there); the random-route ranges were widened to contain the deadline factors,
+interval lengths, grades and limits of the thesis routes (:class:`agents.envs.RouteMixture`),
+and the random part's settings were reached over pilot runs evaluated on routes 2–6 (README).
+Learned drivers keep the stop, arrival and braking-curve guards of
+:class:`agents.drivers.SB3Driver`; rows marked "stop guard only" show them without the latter
+two.
 """
 
 from __future__ import annotations

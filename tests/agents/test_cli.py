@@ -29,6 +29,9 @@ def test_train_then_evaluate_round_trip(tmp_path: Path, capsys) -> None:
     for key in ("energy_MJ", "objective_MJ", "arrival_s", "on_time_rate", "gap_pct"):
         assert key in out[0]
     assert figure.stat().st_size > 1000
+    assert main(["evaluate", "--model", str(run), "--no-expert", "--no-guards", "--json"]) == 0
+    raw = json.loads(capsys.readouterr().out)
+    assert raw["model"] == str(run) and raw["episodes"] == 1
     assert main(["train", "--from-run", str(run), "--out", str(tmp_path / "again")]) == 0
     a = json.loads((run / "evaluations.json").read_text())
     b = json.loads((tmp_path / "again" / "evaluations.json").read_text())
