@@ -73,19 +73,21 @@ def test_tensorboard_logs_when_installed(tmp_path: Path, tiny) -> None:
     assert any((run / "tensorboard").rglob("events.out.tfevents.*"))
 
 
-def test_fine_tuning_starts_from_the_given_policy(tmp_path: Path, tiny) -> None:
+@pytest.mark.parametrize("algo", ["ppo", "sac"])
+def test_fine_tuning_starts_from_the_given_policy(tmp_path: Path, tiny, algo: str) -> None:
     import torch
 
-    source = train(_args("ppo", tmp_path / "src", tiny))
-    frozen = {**tiny("ppo"), "learning_rate": 0.0}
-    tuned = train(
-        _args("ppo", tmp_path / "ft", tiny, init_from=str(source), timesteps=1, hyperparams=frozen)
-    )
-    from stable_baselines3 import PPO
+    from agents.hyperparams import ALGOS
 
-    a = PPO.load(source / "model.zip").policy.state_dict()
-    b = PPO.load(tuned / "model.zip").policy.state_dict()
-    assert all(torch.equal(a[k], b[k]) for k in a)
+    source = train(_args(algo, tmp_path / "src", tiny))
+    frozen = {**tiny(algo), "learning_rate": 0.0}
+    tuned = train(
+        _args(algo, tmp_path / "ft", tiny, init_from=str(source), timesteps=1, hyperparams=frozen)
+    )
+    a = ALGOS[algo].load(source / "model.zip").policy.state_dict()
+    b = ALGOS[algo].load(tuned / "model.zip").policy.state_dict()
+    keys = [k for k in a if algo != "sac" or k.startswith("actor.")]  # SAC: the acting part
+    assert keys and all(torch.equal(a[k], b[k]) for k in keys)
 
 
 def test_bad_arguments(tmp_path: Path, tiny) -> None:
