@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from pathlib import Path
@@ -78,43 +79,103 @@ def _register_train(sub: Any) -> None:
     p.add_argument("--max-minutes", type=float, help="stop after this wall time")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-expert", action="store_true", help="evaluate without the expert gap")
-    p.add_argument("--from-run", help="rerun the arguments stored in this run folder")
-    p.set_defaults(func=cmd_train)
+    p.add_argument(
+        "--from-run",
+        help="rerun the arguments stored in this run folder; options typed beside it override "
+        "the stored ones (e.g. --seed 1 --out DIR)",
+    )
+    p.set_defaults(func=cmd_train, parser=p)
+
+
+_TRAIN_FIELDS = {  # command-line dest -> TrainArgs field
+    "algo": "algo",
+    "route": "route",
+    "timesteps": "timesteps",
+    "seed": "seed",
+    "n_envs": "n_envs",
+    "out": "out",
+    "vehicle": "vehicle",
+    "map": "efficiency_map",
+    "env_kwarg": "env_kwargs",
+    "init_from": "init_from",
+    "hyperparams": "hyperparams",
+    "vec_env": "vec_env",
+    "eval_freq": "eval_freq",
+    "eval_episodes": "eval_episodes",
+    "eval_route": "eval_routes",
+    "max_minutes": "max_minutes",
+    "no_progress": "progress",
+    "no_expert": "expert_reference",
+}
+
+
+def _typed_options(parser: argparse.ArgumentParser, argv: list[str]) -> set[str]:
+    """The dests of the options actually typed in ``argv`` (those left at a default are not)."""
+    strings = {opt: a.dest for a in parser._actions for opt in a.option_strings}
+    typed = set()
+    for token in argv:
+        name = token.split("=", 1)[0]
+        matches = [opt for opt in strings if opt == name or opt.startswith(name)]
+        if name.startswith("-") and name in strings:
+            typed.add(strings[name])
+        elif name.startswith("--") and len(matches) == 1:  # argparse's abbreviations
+            typed.add(strings[matches[0]])
+    return typed
+
+
+def train_args(args: argparse.Namespace) -> Any:
+    """The :class:`agents.train.TrainArgs` of parsed ``limetime train`` arguments: with
+    ``--from-run DIR`` the stored ones, overridden by the options typed beside it, written to
+    ``DIR-rerun`` unless ``--out`` is typed; never into a folder that already holds a run."""
+    from agents.hyperparams import parse_overrides
+    from agents.train import TrainArgs
+
+    stored = TrainArgs.from_run(args.from_run) if args.from_run else None
+    algo = args.algo or (stored.algo if stored else None)
+    if not algo:
+        raise ValueError("--algo is required (or --from-run DIR)")
+    out = args.out or f"runs/{algo}-{args.route.replace(':', '_')}-s{args.seed}"
+    targs = TrainArgs(
+        algo=algo,
+        out=out,
+        route=args.route,
+        vehicle=args.vehicle,
+        efficiency_map=_map(args.map),
+        timesteps=args.timesteps,
+        seed=args.seed,
+        n_envs=args.n_envs,
+        hyperparams=parse_overrides(args.hyperparams),
+        init_from=args.init_from,
+        vec_env=args.vec_env,
+        eval_freq=args.eval_freq,
+        eval_episodes=args.eval_episodes,
+        eval_routes=tuple(args.eval_route) if args.eval_route else None,
+        max_minutes=args.max_minutes,
+        progress=not args.no_progress,
+        env_kwargs=_env_kwargs(args.env_kwarg),
+        expert_reference=not args.no_expert,
+    )
+    if stored is not None:
+        typed = _typed_options(args.parser, args.argv) - {"from_run"}
+        changes = {_TRAIN_FIELDS[dest]: getattr(targs, _TRAIN_FIELDS[dest]) for dest in typed}
+        for name in ("hyperparams", "env_kwargs"):  # typed entries update the stored ones
+            if name in changes:
+                changes[name] = {**getattr(stored, name), **changes[name]}
+        if "out" not in typed:
+            changes["out"] = f"{str(args.from_run).rstrip('/')}-rerun"
+        targs = dataclasses.replace(stored, **changes)
+    if (Path(targs.out) / "args.json").exists():
+        raise ValueError(
+            f"--out {targs.out} already holds a run (args.json); choose another folder or delete it"
+        )
+    return targs
 
 
 def cmd_train(args: argparse.Namespace) -> int:
     """``limetime train``."""
-    from agents.hyperparams import parse_overrides
-    from agents.train import TrainArgs, train
+    from agents.train import train
 
-    if args.from_run:
-        changes = {"out": args.out} if args.out else {}
-        targs = TrainArgs.from_run(args.from_run, **changes)
-    else:
-        if not args.algo:
-            raise ValueError("--algo is required (or --from-run DIR)")
-        out = args.out or f"runs/{args.algo}-{args.route.replace(':', '_')}-s{args.seed}"
-        targs = TrainArgs(
-            algo=args.algo,
-            out=out,
-            route=args.route,
-            vehicle=args.vehicle,
-            efficiency_map=_map(args.map),
-            timesteps=args.timesteps,
-            seed=args.seed,
-            n_envs=args.n_envs,
-            hyperparams=parse_overrides(args.hyperparams),
-            init_from=args.init_from,
-            vec_env=args.vec_env,
-            eval_freq=args.eval_freq,
-            eval_episodes=args.eval_episodes,
-            eval_routes=tuple(args.eval_route) if args.eval_route else None,
-            max_minutes=args.max_minutes,
-            progress=not args.no_progress,
-            env_kwargs=_env_kwargs(args.env_kwarg),
-            expert_reference=not args.no_expert,
-        )
-    run_dir = train(targs, argv=["limetime", *sys.argv[1:]])
+    run_dir = train(train_args(args), argv=["limetime", *args.argv])
     summary = json.loads((run_dir / "summary.json").read_text())
     print(
         f"{run_dir}: objective {_fmt(summary['objective_MJ'], ' MJ')}, gap "
@@ -292,14 +353,9 @@ def cmd_demos(args: argparse.Namespace) -> int:
 # ---------------------------------------------------------------------------- results
 def _register_results(sub: Any) -> None:
     p = sub.add_parser("results", help="reproduce the agents' headline results (issue 6)")
-    p.add_argument("--out", default="results", help="output folder (default: results)")
-    p.add_argument("--quick", action="store_true", help="tiny budgets (a smoke run)")
-    p.add_argument(
-        "--only",
-        action="append",
-        choices=("rl", "imitation", "random"),
-        help="run only these parts (repeatable)",
-    )
+    from agents.results import add_arguments
+
+    add_arguments(p)
     p.set_defaults(func=cmd_results)
 
 

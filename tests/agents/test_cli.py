@@ -36,6 +36,38 @@ def test_train_then_evaluate_round_trip(tmp_path: Path, capsys) -> None:
     a = json.loads((run / "evaluations.json").read_text())
     b = json.loads((tmp_path / "again" / "evaluations.json").read_text())
     assert [r["mean_return"] for r in a] == [r["mean_return"] for r in b]
+    typed = (tmp_path / "again" / "command.txt").read_text().splitlines()[1]
+    assert typed.startswith(f"# as typed: limetime train --from-run {run}")  # not pytest's argv
+
+
+def test_from_run_takes_typed_overrides_and_never_overwrites(tmp_path: Path, capsys) -> None:
+    from agents.cli import train_args
+    from agents.train import TrainArgs
+    from limetime_env.cli import build_parser
+
+    def parsed(*argv: str):
+        args = build_parser().parse_args(argv)
+        args.argv = list(argv)
+        return train_args(args)
+
+    run = tmp_path / "run"
+    run.mkdir()
+    stored = TrainArgs(
+        algo="sac", out=str(run), seed=3, timesteps=500, hyperparams={"n_steps": 32, "gamma": 1}
+    )
+    (run / "args.json").write_text(json.dumps(stored.to_dict()))
+    again = parsed("train", "--from-run", str(run))
+    assert again == TrainArgs(**{**stored.to_dict(), "out": f"{run}-rerun"})
+    changed = parsed(
+        "train", "--from-run", str(run), "--seed", "0", "--time", "64", "--hyperparams", "gamma=0.9"
+    )
+    assert (changed.seed, changed.timesteps, changed.algo) == (0, 64, "sac")  # 0 is typed
+    assert changed.hyperparams == {"n_steps": 32, "gamma": 0.9}
+    assert changed.route == stored.route and changed.vec_env == stored.vec_env
+    with pytest.raises(ValueError, match="already holds a run"):
+        parsed("train", "--from-run", str(run), "--out", str(run))
+    assert main(["train", "--algo", "ppo", "--out", str(run)]) == 2
+    assert "already holds a run" in capsys.readouterr().err
 
 
 def test_errors_are_reported_not_raised(tmp_path: Path, capsys) -> None:
