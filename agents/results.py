@@ -5,7 +5,8 @@
 Three parts, each writing ``<out>/<part>.json`` and its run folders; the command then prints
 one table from every part found in ``<out>`` (so parts may also run separately, e.g. in two
 parallel processes ``--only rl --only imitation`` and ``--only random``, then
-``--only report``; about 20 minutes that way, 33 one after the other):
+``--only report``; about 50 minutes that way on this 2-core machine, the random part the
+longest; the rl part stops after :data:`RL_MINUTES`):
 
 * ``rl`` — thesis route 1, Table 9 map: PPO trained **from scratch** for at most
   :data:`RL_MINUTES` minutes of wall time on this machine (torch 1 thread), evaluated with the
@@ -17,8 +18,9 @@ parallel processes ``--only rl --only imitation`` and ``--only random``, then
 * ``random`` — a clone trained on **random routes only** (:class:`agents.envs.RouteMixture`),
   observing the rest of the trip too (:data:`RANDOM_HYPERPARAMS`: time pressure and route
   preview, :mod:`agents.features`): pretrained on 400 routes of the fast map-less exact
-  expert, then expert demonstrations and nine DAgger rounds with the map (time-boxed; the
-  labels aim :data:`RANDOM_LABEL_MARGIN_S` early), evaluated on thesis routes 2–6 it never
+  expert, then 110 expert demonstrations and nine DAgger rounds of 300 labelled states with
+  the map (fixed counts, so the result does not depend on the machine's load; the labels aim
+  :data:`RANDOM_LABEL_MARGIN_S` early), evaluated on thesis routes 2–6 it never
   saw and on 10 held-out random routes (:func:`held_out_routes`); the rule-based driver
   alongside.
 
@@ -128,9 +130,9 @@ def _budget(quick: bool) -> dict[str, Any]:
         "dagger_episodes": 10,
         "epochs": 1000,
         "finetune_minutes": 2.0,
-        "random_episodes": 400,
-        "random_demo_minutes": 2.5,
-        "random_round_minutes": 2.5,
+        "random_episodes": 110,  # counts, not time boxes: the result must not depend on load
+        "random_demo_minutes": None,
+        "random_round_minutes": None,
         "random_rounds": 9,
         "random_dagger_episodes": 60,
         "random_epochs": 60,
@@ -267,7 +269,7 @@ def part_random(out: Path, quick: bool = False) -> dict[str, Any]:
             route="random",
             efficiency_map=THESIS_MAP,
             episodes=b["random_episodes"],
-            random_starts=True,
+            random_starts=False,  # every route is new: its start is the state to learn
             dagger_rounds=b["random_rounds"],
             dagger_episodes=b["random_dagger_episodes"],
             label_margin_s=RANDOM_LABEL_MARGIN_S,
@@ -432,6 +434,18 @@ def report(out: Path) -> str:
     return "\n".join(lines)
 
 
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options of ``python -m agents.results`` and ``limetime results``."""
+    parser.add_argument("--out", default="results", help="output folder (default: results)")
+    parser.add_argument("--quick", action="store_true", help="tiny budgets (a smoke run)")
+    parser.add_argument(
+        "--only",
+        action="append",
+        choices=(*PARTS, "report"),
+        help="run only these parts (repeatable); 'report' only prints the parts found in --out",
+    )
+
+
 def main(argv: list[str] | None = None) -> int:
     """``python -m agents.results``."""
     parser = argparse.ArgumentParser(
@@ -439,9 +453,7 @@ def main(argv: list[str] | None = None) -> int:
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument("--out", default="results")
-    parser.add_argument("--quick", action="store_true")
-    parser.add_argument("--only", action="append", choices=(*PARTS, "report"))
+    add_arguments(parser)
     args = parser.parse_args(argv)
     run_results(Path(args.out), args.quick, args.only)
     return 0
