@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import argparse
+import copy
 import dataclasses
 import json
 import sys
@@ -87,40 +88,22 @@ def _register_train(sub: Any) -> None:
     p.set_defaults(func=cmd_train, parser=p)
 
 
-_TRAIN_FIELDS = {  # command-line dest -> TrainArgs field
-    "algo": "algo",
-    "route": "route",
-    "timesteps": "timesteps",
-    "seed": "seed",
-    "n_envs": "n_envs",
-    "out": "out",
-    "vehicle": "vehicle",
+_RENAMED = {  # command-line dests that are not TrainArgs field names
     "map": "efficiency_map",
     "env_kwarg": "env_kwargs",
-    "init_from": "init_from",
-    "hyperparams": "hyperparams",
-    "vec_env": "vec_env",
-    "eval_freq": "eval_freq",
-    "eval_episodes": "eval_episodes",
     "eval_route": "eval_routes",
-    "max_minutes": "max_minutes",
     "no_progress": "progress",
     "no_expert": "expert_reference",
 }
 
 
-def _typed_options(parser: argparse.ArgumentParser, argv: list[str]) -> set[str]:
-    """The dests of the options actually typed in ``argv`` (those left at a default are not)."""
-    strings = {opt: a.dest for a in parser._actions for opt in a.option_strings}
-    typed = set()
-    for token in argv:
-        name = token.split("=", 1)[0]
-        matches = [opt for opt in strings if opt == name or opt.startswith(name)]
-        if name.startswith("-") and name in strings:
-            typed.add(strings[name])
-        elif name.startswith("--") and len(matches) == 1:  # argparse's abbreviations
-            typed.add(strings[matches[0]])
-    return typed
+def _typed_options(args: argparse.Namespace) -> set[str]:
+    """The dests of the options typed on the command line (argparse's own parsing, abbreviations
+    included): with every default set to None, a typed option is the one that is not None."""
+    quiet = copy.deepcopy(args.parser)
+    quiet.set_defaults(**dict.fromkeys(vars(args)))
+    given = vars(quiet.parse_args(args.argv[1:]))  # argv[0] is the sub-command
+    return {dest for dest, value in given.items() if value is not None}
 
 
 def train_args(args: argparse.Namespace) -> Any:
@@ -156,8 +139,9 @@ def train_args(args: argparse.Namespace) -> Any:
         expert_reference=not args.no_expert,
     )
     if stored is not None:
-        typed = _typed_options(args.parser, args.argv) - {"from_run"}
-        changes = {_TRAIN_FIELDS[dest]: getattr(targs, _TRAIN_FIELDS[dest]) for dest in typed}
+        typed = _typed_options(args) - {"from_run"}
+        fields = {_RENAMED.get(dest, dest) for dest in typed}
+        changes = {name: getattr(targs, name) for name in fields}
         for name in ("hyperparams", "env_kwargs"):  # typed entries update the stored ones
             if name in changes:
                 changes[name] = {**getattr(stored, name), **changes[name]}
