@@ -195,6 +195,13 @@ def _register_evaluate(sub: Any) -> None:
         help="learned drivers without their arrival and braking-curve guards (the stop guard "
         "stays; agents.drivers.SB3Driver)",
     )
+    p.add_argument(
+        "--approach-brake",
+        type=float,
+        metavar="SHARE",
+        help="learned drivers with their station-approach controller at this share instead "
+        "of the run's (0 = off; agents.forces.approach_action)",
+    )
     p.set_defaults(func=cmd_evaluate)
 
 
@@ -205,6 +212,10 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     from agents.evaluate import ExpertReferences, evaluate_on_routes
     from agents.report import comparison_table, speed_profile_figure
 
+    if args.approach_brake is not None and not 0.0 <= args.approach_brake <= 1.0:
+        raise SystemExit(
+            f"--approach-brake must be in [0, 1] (0 = off), got {args.approach_brake!r}"
+        )
     routes = args.route or ["thesis-1"]
     config = EnvConfig(routes[0], args.vehicle, _map(args.map), _env_kwargs(args.env_kwarg))
     refs = None if args.no_expert else ExpertReferences(config)
@@ -213,6 +224,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         driver = load_driver(spec, config)
         if args.no_guards and hasattr(driver, "arrival_guard"):
             driver.arrival_guard = driver.curve_guard = False
+        if args.approach_brake is not None and hasattr(driver, "approach_brake"):
+            driver.approach_brake = args.approach_brake
         evaluations.append(
             evaluate_on_routes(driver, config, routes, refs, args.episodes, name=spec)
         )
@@ -345,10 +358,9 @@ def _register_results(sub: Any) -> None:
 
 def cmd_results(args: argparse.Namespace) -> int:
     """``limetime results``."""
-    from agents.results import run_results
+    from agents.results import run_from_args
 
-    run_results(Path(args.out), quick=args.quick, only=args.only)
-    return 0
+    return run_from_args(args)
 
 
 def _fmt(x: float | None, unit: str = "") -> str:

@@ -32,7 +32,13 @@ import numpy as np
 from agents.baselines import PlanDriver, RuleBasedDriver, tune_rule_based
 from agents.envs import EnvConfig
 from agents.features import ObservationFeatures
-from agents.forces import arrival_action, curve_action, force_to_action, stop_action
+from agents.forces import (
+    approach_action,
+    arrival_action,
+    curve_action,
+    force_to_action,
+    stop_action,
+)
 from agents.wrappers import ActionMap, base_action
 from limetime_env.efficiency_map import EfficiencyMap
 from limetime_env.route import Route
@@ -89,6 +95,12 @@ class SB3Driver:
     comfort term charges 0.5 MJ per kN of change, so the last-digit jitter of a network that
     means "keep the force" (the expert's plans hold it for many intervals) would otherwise cost
     ~1 % of the objective; train controllers have the same deadband (notches).
+
+    Station-approach controller (``approach_brake``, from the run's hyperparameters; 0 = off):
+    once the network brakes at least that share of the constant brake that stops the train at
+    the platform from here, and braking so still arrives by the deadline, the driver applies
+    that constant brake to the end of the trip (:func:`agents.forces.approach_action`): the
+    network chooses when to brake, the controller how hard.
     """
 
     model: Any
@@ -99,15 +111,18 @@ class SB3Driver:
     incremental: ActionMap | None = None
     features: ObservationFeatures = field(default_factory=ObservationFeatures)
     hold_tolerance: float = 0.0
+    approach_brake: float = 0.0
     stop_guard: bool = True
     arrival_guard: bool = True
     curve_guard: bool = True
     name: str = "sb3"
     _env: Any = field(default=None, repr=False)
+    _approaching: bool = field(default=False, repr=False)
 
     def reset(self, env: Any) -> None:
         """Start of an episode (the incremental action reads the env's previous force)."""
         self._env = env
+        self._approaching = False
 
     def act(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
         """``model.predict`` on the (normalised) observation, mapped to the environment's
@@ -118,6 +133,13 @@ class SB3Driver:
         if self.incremental is not None:
             a = self.incremental.absolute(base_action(self._env, info), float(action[0]))
             action = np.array([a], dtype=np.float32)
+        if self.approach_brake > 0.0 and self._env is not None:
+            brake = approach_action(
+                self._env, info, float(action[0]), self.approach_brake, self._approaching
+            )
+            if brake is not None:
+                self._approaching = True
+                action = np.array([brake], dtype=np.float32)
         if self.hold_tolerance > 0.0 and self._env is not None:
             base = base_action(self._env, info)
             if base is not None and abs(float(action[0]) - base) <= self.hold_tolerance:
@@ -417,15 +439,25 @@ def load_run_driver(spec: str) -> SB3Driver:
             obs_rms = vec_normalize.obs_rms
     params = _resolved(run_dir)
     incremental = ActionMap.of(params.get("incremental_action"))
-    hold = float(params.get("hold_tolerance") or 0.0)
     return SB3Driver(
         model,
         obs_rms,
         incremental=incremental,
         features=ObservationFeatures.from_params(params),
-        hold_tolerance=hold,
         name=str(spec),
+        **driver_options(params),
     )
+
+
+def driver_options(params: dict[str, Any]) -> dict[str, float]:
+    """The :class:`SB3Driver` options a run's hyperparameters set (hold deadband,
+    station-approach controller)."""
+    share = float(params.get("approach_brake") or 0.0)
+    if not 0.0 <= share <= 1.0:
+        raise ValueError(
+            f"hyperparameter approach_brake must be in [0, 1] (0 = off), got {share!r}"
+        )
+    return {"hold_tolerance": float(params.get("hold_tolerance") or 0.0), "approach_brake": share}
 
 
 def _resolved(run_dir: Path) -> dict[str, Any]:

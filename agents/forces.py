@@ -1,6 +1,7 @@
 """Force arithmetic shared by the baselines: actions ↔ forces, forces that reach a speed, the
 braking curve; and the learned drivers' guards built on them (:func:`stop_action`,
-:func:`arrival_action`, :func:`curve_action`).
+:func:`arrival_action`, :func:`curve_action`) and their optional station-approach controller
+(:func:`approach_action`).
 
 Pure functions over a :class:`~limetime_env.simulator.IntervalStepper` (the simulator's own
 exact interval step), no Gym. The environment's action is a fraction of the force available
@@ -223,3 +224,80 @@ def curve_action(env: Any, info: dict[str, Any], action: float) -> float | None:
         return None
     u = force_to_reach(course.stepper, i, E0, cap, -braking, u)
     return min(force_to_action(base.vehicle, v, u), a)
+
+
+def _trip_end(stepper: IntervalStepper, i: int, E0: float, u: float) -> tuple[float, float]:
+    """``(end value, duration)`` of intervals ``i..n-1`` under the constant force ``u``: the
+    end value is the energy at the stopping point [J/kg], or for a stall the negative distance
+    short of it [m] (monotone in ``u``, as :func:`end_energy`); the duration is up to the end
+    or the stall [s]."""
+    E, duration = E0, 0.0
+    for k in range(i, stepper.n):
+        res = stepper.step(k, E, u)
+        duration += res.dt
+        if res.stalled:
+            return -(stepper.lengths[k] - res.distance) - sum(stepper.lengths[k + 1 :]), duration
+        E = res.E1
+    return E, duration
+
+
+def constant_stop_force(
+    stepper: IntervalStepper, i: int, E0: float, e_end: float, braking: float
+) -> tuple[float, float] | None:
+    """The constant braking force [N] that, applied from interval ``i`` to the end, stops the
+    train at the stopping point with energy ``e_end``, and the time [s] that takes; ``None``
+    when no force in ``[−braking, 0]`` does (coasting already stops short, or full braking
+    cannot stop in time). Bisection on the exact interval steps."""
+    lo, hi = -float(braking), 0.0
+    if _trip_end(stepper, i, E0, hi)[0] <= e_end or _trip_end(stepper, i, E0, lo)[0] > e_end:
+        return None
+    for _ in range(APPROACH_BISECTION_STEPS):
+        mid = 0.5 * (lo + hi)
+        if _trip_end(stepper, i, E0, mid)[0] < e_end:
+            lo = mid
+        else:
+            hi = mid
+    return hi, _trip_end(stepper, i, E0, hi)[1]
+
+
+APPROACH_BISECTION_STEPS = 32
+"""Bisection steps of :func:`constant_stop_force` on a braking range of ~300 kN: ~1e-4 N."""
+
+
+def approach_action(
+    env: Any, info: dict[str, Any], action: float, share: float, engaged: bool
+) -> float | None:
+    """The station-approach controller: the action of the constant brake that stops the train
+    exactly at the platform from here (:func:`constant_stop_force`), or ``None`` to leave
+    ``action`` as it is.
+
+    It takes over (returns a force) when ``engaged`` — it took over earlier in the trip — or
+    when the driver's own ``action`` brakes at least ``share`` of that constant brake and
+    braking constantly from here still arrives by the deadline. The exact expert's plans end
+    with such a constant brake (the comfort term ``λ Σ|Δu|`` charges every change), while a
+    network ends its trips with a few uneven brake steps, the last one set by the stop rule
+    from wherever the others left the train. Automatic train operation splits the work the
+    same way: the driver (or ATO) chooses when to brake, the station-stopping controller how
+    hard. (Holding the previous force longer first when braking now would be late was tried
+    and scored worse on validation routes: README.)
+    """
+    base = env.unwrapped
+    course = base.course
+    a = float(np.clip(action, -1.0, 1.0))
+    if course is None or (a >= 0.0 and not engaged):
+        return None
+    i = int(info["interval"])
+    E0 = float(info["E"])
+    v = math.sqrt(2.0 * max(E0, 0.0))
+    braking = available_forces(base.vehicle, v)[1]
+    e_end = 0.5 * float(base.route.v_end) ** 2
+    found = constant_stop_force(course.stepper, i, E0, e_end, braking)
+    if found is None:
+        return None
+    u, duration = found
+    if not engaged:
+        if a * braking > share * u:  # brakes less than `share` of the constant brake
+            return None
+        if float(info["t"]) + duration > float(base.route.trip_time):
+            return None
+    return force_to_action(base.vehicle, v, u)

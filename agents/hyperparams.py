@@ -24,6 +24,9 @@ route_preview  ``true``: append the route preview (required speed, rest-of-route
                distance-window gradients and limits; :mod:`agents.features`)
 hold_tolerance action change [action units] below which a learned driver holds the previous
                force exactly at evaluation (:class:`agents.drivers.SB3Driver`)
+approach_brake share θ in [0, 1] (0 = off): once the network brakes at least θ of the
+               constant brake that stops at the platform from there, a learned driver
+               applies that constant brake to the end (:func:`agents.forces.approach_action`)
 env_kwargs     extra ``gym.make`` arguments of the *training* environments only, e.g.
                ``{reward_weights: {stall: 1000}}`` (reward shaping); evaluation always uses
                the environment's defaults, so every reported number is on the same scale
@@ -83,6 +86,7 @@ _OWN_KEYS = (
     "time_pressure",
     "route_preview",
     "hold_tolerance",
+    "approach_brake",
 )
 
 

@@ -225,6 +225,7 @@ def dagger(
     mapping: ActionMap | None = None,
     features: ObservationFeatures | None = None,
     hold_tolerance: float = 0.0,
+    approach_brake: float = 0.0,
 ) -> tuple[Demonstrations, list[dict[str, Any]]]:
     """DAgger from initial demonstrations; ``model`` is trained in place.
 
@@ -240,6 +241,7 @@ def dagger(
         mapping: The learner's incremental action map, if any.
         features: The learner's extra observation entries (:mod:`agents.features`).
         hold_tolerance: The learner's hold deadband (:class:`agents.drivers.SB3Driver`).
+        approach_brake: The learner's station-approach controller (the same).
 
     Returns:
         The aggregated demonstrations and one history row per round (pairs, action error).
@@ -255,6 +257,7 @@ def dagger(
             incremental=mapping,
             features=features or ObservationFeatures(),
             hold_tolerance=hold_tolerance,
+            approach_brake=approach_brake,
             name="learner",
         )
         if cfg.labelling == "tail":

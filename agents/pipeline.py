@@ -21,7 +21,7 @@ import numpy as np
 import torch
 
 from agents.demonstrations import collect_demonstrations, random_start
-from agents.drivers import PlanOnceExpert
+from agents.drivers import PlanOnceExpert, driver_options
 from agents.envs import EnvConfig
 from agents.evaluate import ExpertReferences
 from agents.features import ObservationFeatures
@@ -97,7 +97,7 @@ def imitate(args: ImitationArgs, log: Callable[[str], None] = print) -> Path:
     params = load_hyperparams(args.algo, ENV_ID, args.hyperparams)
     mapping = ActionMap.of(params.get("incremental_action"))
     features = ObservationFeatures.from_params(params)
-    hold = float(params.get("hold_tolerance") or 0.0)
+    options = driver_options(params)
     expert = PlanOnceExpert(
         config.vehicle_obj(), config.map_obj(), deadline_margin=args.label_margin_s
     )
@@ -142,7 +142,7 @@ def imitate(args: ImitationArgs, log: Callable[[str], None] = print) -> Path:
             bc=bc,
         )
         demos, rounds = dagger(
-            model, expert, config, demos, cfg, starts, args.seed, log, mapping, features, hold
+            model, expert, config, demos, cfg, starts, args.seed, log, mapping, features, **options
         )
         history += rounds
     else:

@@ -17,7 +17,9 @@ longest; the rl part stops after :data:`RL_MINUTES`):
   states the clone visited, on route 1; then PPO fine-tuning of the DAgger clone (2 min).
 * ``random`` — a clone trained on **random routes only** (:class:`agents.envs.RouteMixture`),
   observing the rest of the trip too (:data:`RANDOM_HYPERPARAMS`: time pressure and route
-  preview, :mod:`agents.features`): pretrained on 400 routes of the fast map-less exact
+  preview, :mod:`agents.features`; and the station-approach controller,
+  :func:`agents.forces.approach_action`, share chosen on :func:`validation_routes` by
+  ``--approach-sweep``): pretrained on 400 routes of the fast map-less exact
   expert, then 110 expert demonstrations and nine DAgger rounds of 300 labelled states with
   the map (fixed counts, so the result does not depend on the machine's load; the labels aim
   :data:`RANDOM_LABEL_MARGIN_S` early), evaluated on thesis routes 2–6 it never
@@ -77,10 +79,15 @@ RANDOM_HYPERPARAMS: dict[str, Any] = {
     **CLONE_HYPERPARAMS,
     "time_pressure": True,
     "route_preview": True,
+    "approach_brake": 0.25,
 }
 """The random-route clone: the clones' policy, observing the rest of the trip too
 (:mod:`agents.features`: time pressure and route preview), which a driver of unseen lines
-needs and a single-route clone does not."""
+needs and a single-route clone does not, with the station-approach controller
+(:func:`agents.forces.approach_action`) taking over once the network brakes a quarter of the
+constant stopping brake. The share was chosen on 24 validation random routes (seed 777, not
+the held-out ones, no thesis route): the clone of 17 Dec scored +9.39 % there without the
+controller, +8.31 % with share 0.25, +8.43 % with 0.5, +8.73 % with 1.0."""
 
 RANDOM_LABEL_MARGIN_S = 0.5
 """The random-route clone's labeller plans for the deadline minus this [s]: a clone's timing
@@ -95,6 +102,9 @@ FINETUNE_HYPERPARAMS: dict[str, Any] = {**CLONE_HYPERPARAMS, "learning_rate": 1.
 THESIS_MAP = "thesis-table9"
 HELD_OUT_SEED = 20_261_212
 """Seed of the held-out random routes (:func:`held_out_routes`)."""
+VALIDATION_SEED = 777
+"""Seed of the validation random routes (:func:`validation_routes`), on which driver settings
+are chosen: neither the thesis routes nor the held-out ones."""
 
 UNSEEN_ROUTES = ("thesis-2", "thesis-3", "thesis-4", "thesis-5", "thesis-6")
 PARTS = ("rl", "imitation", "random")
@@ -299,6 +309,16 @@ def part_random(out: Path, quick: bool = False) -> dict[str, Any]:
             str(run_dir), config, routes, refs, "dagger-random, no hold deadband", no_hold=True
         )
     )
+    rows.append(
+        _evaluate(
+            str(run_dir),
+            config,
+            routes,
+            refs,
+            "dagger-random, no approach controller",
+            no_approach=True,
+        )
+    )
     for route in routes:
         rows.append(_evaluate(str(run_dir), config, [route], refs, "dagger-random"))
     rows.append(_evaluate("baseline:rule", config, routes, refs, "baseline:rule (2-6)", keep))
@@ -338,6 +358,36 @@ def held_out_routes(n: int) -> list[Route]:
     return [mixture(np.random.default_rng(0), vehicle) for _ in range(n)]
 
 
+def validation_routes(n: int) -> list[Route]:
+    """``n`` random routes of the training mixture (seed :data:`VALIDATION_SEED`) for choosing
+    driver settings (:func:`approach_sweep`)."""
+    from agents.envs import RouteMixture
+    from limetime_env.vehicle import Vehicle
+
+    mixture, vehicle = RouteMixture(seed=VALIDATION_SEED), Vehicle.preset("thesis")
+    return [mixture(np.random.default_rng(0), vehicle) for _ in range(n)]
+
+
+def approach_sweep(spec: str, shares: list[float], n_routes: int = 24) -> str:
+    """The table of a learned driver (run folder ``spec``) with its station-approach
+    controller at each of ``shares`` (0 = off; :func:`agents.forces.approach_action`) on
+    :func:`validation_routes` — how :data:`RANDOM_HYPERPARAMS` chose its share::
+
+        python -m agents.results --approach-sweep DIR
+    """
+    import torch
+
+    torch.set_num_threads(1)
+    config = EnvConfig("thesis-2", "thesis", THESIS_MAP)
+    refs = ExpertReferences(config)
+    routes = validation_routes(n_routes)
+    rows = []
+    for share in shares:
+        row = _evaluate(spec, config, routes, refs, f"approach_brake {share:g}", share=share)
+        rows.append(row)
+    return comparison_table(rows)
+
+
 def _evaluate(
     spec: str,
     config: EnvConfig,
@@ -347,15 +397,22 @@ def _evaluate(
     keep: list[Evaluation] | None = None,
     no_hold: bool = False,
     guards: bool = True,
+    no_approach: bool = False,
+    share: float | None = None,
 ) -> dict[str, Any]:
     """The summary row of ``spec`` (its evaluation appended to ``keep`` for the figures;
     ``no_hold`` switches a learned driver's hold deadband off, ``guards=False`` its arrival
-    and braking-curve guards (the stop guard stays), to show what they do)."""
+    and braking-curve guards (the stop guard stays), ``no_approach`` its station-approach
+    controller, to show what they do; ``share`` sets that controller's share)."""
     from agents.drivers import load_driver
 
     driver = load_driver(spec, config)
     if no_hold:
         driver.hold_tolerance = 0.0
+    if no_approach:
+        driver.approach_brake = 0.0
+    if share is not None:
+        driver.approach_brake = share
     if not guards:
         driver.arrival_guard = driver.curve_guard = False
     evaluation = evaluate_on_routes(driver, config, routes, refs, 1, name=label)
@@ -444,6 +501,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         choices=(*PARTS, "report"),
         help="run only these parts (repeatable); 'report' only prints the parts found in --out",
     )
+    parser.add_argument(
+        "--approach-sweep",
+        metavar="DIR",
+        help="instead: the learned driver DIR with its station-approach controller at shares "
+        "0, 0.25, 0.5, 1 on 24 validation random routes (how the random clone's share was "
+        "chosen)",
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -454,9 +518,20 @@ def main(argv: list[str] | None = None) -> int:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     add_arguments(parser)
-    args = parser.parse_args(argv)
+    return run_from_args(parser.parse_args(argv))
+
+
+def run_from_args(args: argparse.Namespace) -> int:
+    """Run what the options of :func:`add_arguments` ask for."""
+    if args.approach_sweep:
+        print(approach_sweep(args.approach_sweep, list(SWEEP_SHARES)))
+        return 0
     run_results(Path(args.out), args.quick, args.only)
     return 0
+
+
+SWEEP_SHARES = (0.0, 0.25, 0.5, 1.0)
+"""The station-approach shares of ``--approach-sweep``."""
 
 
 if __name__ == "__main__":

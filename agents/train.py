@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from agents.drivers import SB3Driver
+from agents.drivers import SB3Driver, driver_options
 from agents.envs import EnvConfig, make_vec
 from agents.evaluate import Evaluation, ExpertReferences, evaluate_on_routes
 from agents.features import ObservationFeatures
@@ -236,7 +236,7 @@ def make_evaluator(args: TrainArgs) -> Callable[[Any], Evaluation]:
     refs = ExpertReferences(config, required=False) if args.expert_reference else None
     params = resolved_config(args)
     incremental = ActionMap.of(params.get("incremental_action"))
-    hold = float(params.get("hold_tolerance") or 0.0)
+    options = driver_options(params)
 
     def evaluate(model: Any) -> Evaluation:
         vec_normalize = model.get_vec_normalize_env()
@@ -246,8 +246,8 @@ def make_evaluator(args: TrainArgs) -> Callable[[Any], Evaluation]:
             obs_rms,
             incremental=incremental,
             features=ObservationFeatures.from_params(params),
-            hold_tolerance=hold,
             name=args.out,
+            **options,
         )
         return evaluate_on_routes(driver, config, routes, refs, args.eval_episodes)
 

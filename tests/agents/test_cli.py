@@ -32,6 +32,10 @@ def test_train_then_evaluate_round_trip(tmp_path: Path, capsys) -> None:
     assert main(["evaluate", "--model", str(run), "--no-expert", "--no-guards", "--json"]) == 0
     raw = json.loads(capsys.readouterr().out)
     assert raw["model"] == str(run) and raw["episodes"] == 1
+    assert main(["evaluate", "--model", str(run), "--no-expert", "--approach-brake", "0.5"]) == 0
+    with pytest.raises(SystemExit, match="--approach-brake must be in"):
+        main(["evaluate", "--model", str(run), "--no-expert", "--approach-brake", "2"])
+    capsys.readouterr()
     assert main(["train", "--from-run", str(run), "--out", str(tmp_path / "again")]) == 0
     a = json.loads((run / "evaluations.json").read_text())
     b = json.loads((tmp_path / "again" / "evaluations.json").read_text())
@@ -99,3 +103,9 @@ def test_results_command_runs_end_to_end_in_quick_mode(tmp_path: Path) -> None:
     text = run_results(tmp_path, quick=True)
     for part in ("rl", "imitation", "random"):
         assert (tmp_path / f"{part}.json").exists() and f"== {part}" in text
+    random = json.loads((tmp_path / "random.json").read_text())
+    assert "dagger-random, no approach controller" in [r["model"] for r in random["rows"]]
+    from agents.results import approach_sweep
+
+    table = approach_sweep(str(tmp_path / "dagger-random"), [0.0, 0.25], n_routes=1)
+    assert "approach_brake 0" in table and "approach_brake 0.25" in table

@@ -3,12 +3,20 @@
 from __future__ import annotations
 
 import copy
+import math
 
 import numpy as np
 import pytest
 
 from agents.envs import EnvConfig
-from agents.forces import arrival_action, course_braking_curve, curve_action, stop_action
+from agents.forces import (
+    approach_action,
+    arrival_action,
+    constant_stop_force,
+    course_braking_curve,
+    curve_action,
+    stop_action,
+)
 
 CONFIG = EnvConfig("thesis-1", "thesis", None)
 
@@ -70,3 +78,58 @@ def test_curve_guard_keeps_the_train_below_the_braking_curve() -> None:
     assert curve_action(env, info, 0.0) is None
     obs, info = _at(env, n - 1, 20.0, 560.0)
     assert curve_action(env, info, 1.0) is None
+
+
+def _drive(env, actions) -> dict:
+    """Apply ``actions`` in turn from the current state; the last step's info."""
+    for a in actions:
+        _, _, _, _, info = env.step(np.array([a], np.float32))
+    return info
+
+
+def test_constant_stop_force_stops_exactly_at_the_platform() -> None:
+    env = CONFIG.make()
+    base = env.unwrapped
+    n = base.route.n
+    obs, info = _at(env, n - 4, 20.0, 400.0)  # 2 km out at 72 km/h
+    braking = base.vehicle.brake_force_limit(20.0)
+    u, duration = constant_stop_force(base.course.stepper, n - 4, float(info["E"]), 0.0, braking)
+    assert -braking < u < 0.0
+    # Independent replay in the environment: the same force in every interval. The first
+    # three are plain constant-force steps, and the stop rule of the last one asks for the same
+    # force again (to the bisection's resolution), so the environment never intervenes.
+    before = _drive(env, [base.force_to_action(u, math.sqrt(2 * float(info["E"])))])
+    for _ in range(2):
+        before = _drive(env, [base.force_to_action(u, float(before["v"]))])
+    last = stop_action(env, before)
+    assert last * base.vehicle.brake_force_limit(float(before["v"])) == pytest.approx(u, rel=1e-6)
+    after = _drive(env, [last])
+    assert after["u"] == pytest.approx(u, rel=1e-5) and after["arrived"]
+    assert after["overrun"] == pytest.approx(0.0, abs=1e-6)
+    assert after["t"] == pytest.approx(400.0 + duration, abs=1e-2)  # ends at v ≈ 0: sensitive
+    # Out of reach: coasting from a crawl already stops short, full braking cannot stop in time.
+    obs, info = _at(env, n - 4, 2.0, 400.0)
+    assert constant_stop_force(base.course.stepper, n - 4, float(info["E"]), 0.0, braking) is None
+    obs, info = _at(env, n - 1, 49.0, 400.0)
+    assert constant_stop_force(base.course.stepper, n - 1, float(info["E"]), 0.0, braking) is None
+
+
+def test_approach_controller_takes_over_braking_only_when_asked_and_in_time() -> None:
+    env = CONFIG.make()
+    base = env.unwrapped
+    n = base.route.n
+    obs, info = _at(env, n - 4, 20.0, 380.0)  # 2 km and 220 s left: constant braking is in time
+    braking = base.vehicle.brake_force_limit(20.0)
+    u, _ = constant_stop_force(base.course.stepper, n - 4, float(info["E"]), 0.0, braking)
+    brake = u / braking  # the constant brake as an action (< 0)
+    # Traction or a brake lighter than `share` of the constant brake: the driver's own action.
+    assert approach_action(env, info, 0.3, 0.5, engaged=False) is None
+    assert approach_action(env, info, 0.4 * brake, 0.5, engaged=False) is None
+    # Braking at least that share: the constant brake itself, whatever the driver asked.
+    assert approach_action(env, info, 0.6 * brake, 0.5, engaged=False) == pytest.approx(brake)
+    assert approach_action(env, info, -1.0, 0.5, engaged=False) == pytest.approx(brake)
+    # Engaged, it brakes whatever the driver does.
+    assert approach_action(env, info, 0.3, 0.5, engaged=True) == pytest.approx(brake)
+    # Braking constantly from here would be late: not yet.
+    late = dict(info, t=base.route.trip_time - 100.0)
+    assert approach_action(env, late, -1.0, 0.5, engaged=False) is None

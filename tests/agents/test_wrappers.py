@@ -96,3 +96,51 @@ def test_hold_deadband_keeps_the_force_exactly() -> None:
         driver.reset(env)
     assert float(held.act(obs, info)[0]) == pytest.approx(info["u"] / 4e5, abs=1e-7)
     assert float(moved.act(obs, info)[0]) == pytest.approx(0.403)
+
+
+class Script:
+    """A stand-in model that outputs ``values`` in turn (the last one from then on)."""
+
+    def __init__(self, values: list[float]) -> None:
+        self.values, self.k = list(values), 0
+
+    def predict(self, obs, deterministic=True):
+        value = self.values[min(self.k, len(self.values) - 1)]
+        self.k += 1
+        return np.array([value], dtype=np.float32), None
+
+
+def test_approach_controller_brakes_constantly_to_the_platform_once_engaged() -> None:
+    env = CONFIG.make()
+    n = env.unwrapped.route.n
+    obs, info = env.reset(options={"interval": n - 5, "speed": 20.0, "time_used": 330.0})
+    # The network coasts, then brakes lightly, then asks for traction again: once engaged the
+    # controller brakes constantly to the end whatever the network says.
+    script = [0.0, -0.1, 0.5, -0.9, 0.2]
+    driver = SB3Driver(Script(script), approach_brake=0.25)
+    plain = SB3Driver(Script(script))
+    forces = {}
+    for name, d in (("controlled", driver), ("plain", plain)):
+        obs, info = env.reset(options={"interval": n - 5, "speed": 20.0, "time_used": 330.0})
+        d.reset(env)
+        done, us = False, []
+        while not done:
+            obs, _, term, trunc, info = env.step(d.act(obs, info))
+            us.append(info["u"])
+            done = term or trunc
+        forces[name] = us
+        assert info["arrived"] and info["t"] <= env.unwrapped.route.trip_time
+    controlled = forces["controlled"]
+    assert controlled[0] == 0.0  # coasting is the network's
+    assert controlled[1] < 0.0 and controlled[1:] == pytest.approx([controlled[1]] * 4, rel=1e-5)
+    assert forces["plain"][2] > 0.0  # without it the network's traction request stands
+    comfort = [sum(abs(np.diff([0.0, *f]))) for f in (controlled, forces["plain"])]
+    assert comfort[0] < comfort[1]
+
+
+def test_approach_share_out_of_range_is_refused() -> None:
+    from agents.drivers import driver_options
+
+    with pytest.raises(ValueError, match="approach_brake.*1.5"):
+        driver_options({"approach_brake": 1.5})
+    assert driver_options({"approach_brake": 0.25})["approach_brake"] == 0.25
