@@ -1,4 +1,4 @@
-"""``limetime train | evaluate | imitate | demos | results`` (registered by
+"""``limetime train | evaluate | imitate | ensemble | demos | results`` (registered by
 :mod:`limetime_env.cli`). Thin: parse, build the typed arguments, call the library."""
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ def register(sub: Any) -> None:
     _register_train(sub)
     _register_evaluate(sub)
     _register_imitate(sub)
+    _register_ensemble(sub)
     _register_demos(sub)
     _register_results(sub)
 
@@ -271,6 +272,28 @@ def _register_imitate(sub: Any) -> None:
     p.add_argument("--hyperparams", action="append", default=[], metavar="KEY=YAML")
     p.add_argument("--out", required=True, help="run folder of the clone")
     p.set_defaults(func=cmd_imitate)
+
+
+def _register_ensemble(sub: Any) -> None:
+    p = sub.add_parser(
+        "ensemble",
+        help="fit fresh networks on a clone's demonstrations; the driver averages them",
+    )
+    p.add_argument("--from", dest="source", required=True, metavar="DIR", help="a clone run")
+    p.add_argument("--members", type=int, default=3, help="networks (default: 3)")
+    p.add_argument("--epochs", type=int, default=100, help="epochs per network (default: 100)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the first network")
+    p.add_argument("--out", required=True, help="run folder of the ensemble")
+    p.set_defaults(func=cmd_ensemble)
+
+
+def cmd_ensemble(args: argparse.Namespace) -> int:
+    """``limetime ensemble``."""
+    from agents.imitation import fit_ensemble
+
+    run_dir = fit_ensemble(args.source, args.out, args.members, args.epochs, args.seed)
+    print(f"ensemble written to {run_dir}")
+    return 0
 
 
 def cmd_imitate(args: argparse.Namespace) -> int:

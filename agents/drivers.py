@@ -169,6 +169,23 @@ class SB3Driver:
         return np.asarray(action, dtype=np.float32).reshape(-1)
 
 
+MEMBERS_DIR = "members"
+"""Folder of an ensemble run holding its members after the first (``<j>.zip``)."""
+
+
+@dataclass(frozen=True)
+class EnsembleModel:
+    """SB3 models whose deterministic actions are averaged (an ensemble clone,
+    :func:`agents.imitation.fit_ensemble`); quacks like a model for :class:`SB3Driver`."""
+
+    members: tuple[Any, ...]
+
+    def predict(self, obs: np.ndarray, deterministic: bool = True) -> tuple[np.ndarray, None]:
+        """The mean of the members' (clipped) actions."""
+        actions = [np.asarray(m.predict(obs, deterministic=deterministic)[0]) for m in self.members]
+        return np.mean(actions, axis=0).astype(np.float32), None
+
+
 @dataclass
 class ExpertDriver:
     """The closed-loop exact expert: re-solves from the state in ``info`` every interval
@@ -428,6 +445,9 @@ def load_run_driver(spec: str) -> SB3Driver:
     if not model_file.exists():
         raise ValueError(f"--model {spec!r}: {model_file} is missing")
     model = ALGOS[algo].load(model_file, device="cpu")
+    members = sorted((run_dir / MEMBERS_DIR).glob("*.zip"), key=lambda p: int(p.stem))
+    if members and not best:
+        model = EnsembleModel((model, *(ALGOS[algo].load(p, device="cpu") for p in members)))
     norm_file = run_dir / ("best_vecnormalize.pkl" if best else "vecnormalize.pkl")
     obs_rms = None
     if norm_file.exists():

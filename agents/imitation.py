@@ -31,7 +31,7 @@ import torch
 import yaml
 
 from agents.demonstrations import Demonstrations, collect_demonstrations, learner_states
-from agents.drivers import Driver, SB3Driver
+from agents.drivers import MEMBERS_DIR, Driver, SB3Driver
 from agents.envs import EnvConfig
 from agents.features import FeatureWrapper, ObservationFeatures
 from agents.hyperparams import ALGOS, ENV_ID, algo_kwargs, load_hyperparams
@@ -361,3 +361,76 @@ def _jsonable(value: Any) -> Any:
     if isinstance(value, np.generic):
         return value.item()
     return str(value)
+
+
+def fit_ensemble(
+    source: str | Path,
+    out: str | Path,
+    members: int = 3,
+    epochs: int = 100,
+    seed: int = 0,
+    log: Any = print,
+) -> Path:
+    """``members`` fresh networks fit on the aggregated demonstrations of the clone ``source``
+    (a BC or DAgger run folder with ``demonstrations.npz``), written as one run folder whose
+    driver averages their actions (:class:`agents.drivers.EnsembleModel`).
+
+    Each member is a new model of the source's algorithm and hyperparameters, seeded
+    ``seed + j``, fit for ``epochs`` by :func:`behaviour_cloning`. Averaging cancels much of
+    the members' independent fit error, which a driver of unseen routes pays for twice: in
+    energy and in the comfort term's force changes. ``model.zip`` is the first member (what
+    ``limetime train --init-from`` fine-tunes); the others are ``members/<j>.zip``.
+
+    Raises:
+        ValueError: Fewer than 2 members or epochs < 1, or ``source`` is not a clone with
+            demonstrations.
+    """
+    if int(members) < 2:
+        raise ValueError(f"an ensemble needs at least 2 members, got members={members!r}")
+    if int(epochs) < 1:
+        raise ValueError(f"ensemble epochs must be at least 1, got {epochs!r}")
+    source = Path(source)
+    demo_file, args_file = source / "demonstrations.npz", source / "args.json"
+    if not demo_file.exists() or not args_file.exists():
+        raise ValueError(
+            f"{source} is not a clone run folder with demonstrations (needs args.json and "
+            "demonstrations.npz, as `limetime imitate` writes)"
+        )
+    run = json.loads(args_file.read_text())
+    config = EnvConfig(
+        run["route"], run["vehicle"], run["efficiency_map"], dict(run.get("env_kwargs") or {})
+    )
+    hyperparams = dict(run.get("hyperparams") or {})
+    params = load_hyperparams(run["algo"], ENV_ID, hyperparams)
+    mapping = ActionMap.of(params.get("incremental_action"))
+    demos = Demonstrations.load(demo_file)
+    start = time.perf_counter()
+    models, errors = [], []
+    for j in range(int(members)):
+        torch.manual_seed(seed + j)
+        model = new_model(run["algo"], config, hyperparams, seed=seed + j)
+        behaviour_cloning(model, demos, BCConfig(epochs=int(epochs), seed=seed + j), mapping)
+        models.append(model)
+        errors.append(action_error(model, demos, mapping))
+        log(f"ensemble member {j + 1}/{members}: action RMSE {errors[-1]:.4f}")
+    run_dir = save_clone(
+        models[0],
+        out,
+        run["algo"],
+        config,
+        method="ensemble",
+        details={
+            "source": str(source),
+            "members": int(members),
+            "epochs": int(epochs),
+            "seed": int(seed),
+            "pairs": len(demos),
+            "action_rmse": errors,
+            "wall_s": round(time.perf_counter() - start, 2),
+        },
+        hyperparams=hyperparams,
+    )
+    (run_dir / MEMBERS_DIR).mkdir(exist_ok=True)
+    for j, model in enumerate(models[1:], start=1):
+        model.save(run_dir / MEMBERS_DIR / f"{j}.zip")
+    return run_dir

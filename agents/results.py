@@ -5,7 +5,7 @@
 Three parts, each writing ``<out>/<part>.json`` and its run folders; the command then prints
 one table from every part found in ``<out>`` (so parts may also run separately, e.g. in two
 parallel processes ``--only rl --only imitation`` and ``--only random``, then
-``--only report``; about 50 minutes that way on this 2-core machine, the random part the
+``--only report``; about 70 minutes that way on this 2-core machine, the random part the
 longest; the rl part stops after :data:`RL_MINUTES`):
 
 * ``rl`` — thesis route 1, Table 9 map: PPO trained **from scratch** for at most
@@ -22,9 +22,11 @@ longest; the rl part stops after :data:`RL_MINUTES`):
   ``--approach-sweep``): pretrained on 400 routes of the fast map-less exact
   expert, then 110 expert demonstrations and nine DAgger rounds of 300 labelled states with
   the map (fixed counts, so the result does not depend on the machine's load; the labels aim
-  :data:`RANDOM_LABEL_MARGIN_S` early), evaluated on thesis routes 2–6 it never
-  saw and on 10 held-out random routes (:func:`held_out_routes`); the rule-based driver
-  alongside.
+  :data:`RANDOM_LABEL_MARGIN_S` early); then three fresh networks fit on all the aggregated
+  labels, whose mean action drives (:func:`agents.imitation.fit_ensemble`). Evaluated on
+  thesis routes 2–6 it never saw and on 10 held-out random routes (:func:`held_out_routes`),
+  the DAgger network alone and the rule-based driver alongside. A finished DAgger stage in
+  ``<out>/dagger-random`` with the same arguments is reused (:func:`finished_clone`).
 
 Every number is measured by :func:`agents.evaluate.evaluate_policy` in the environment, with
 the exact expert's replayed plan as yardstick (``gap_pct``). Nothing is tuned on the
@@ -127,6 +129,8 @@ def _budget(quick: bool) -> dict[str, Any]:
             "random_rounds": 1,
             "random_dagger_episodes": 2,
             "random_epochs": 5,
+            "ensemble_members": 2,
+            "ensemble_epochs": 2,
             "pretrain_episodes": 10,
             "pretrain_epochs": 5,
             "held_out_routes": 2,
@@ -146,6 +150,8 @@ def _budget(quick: bool) -> dict[str, Any]:
         "random_rounds": 9,
         "random_dagger_episodes": 60,
         "random_epochs": 60,
+        "ensemble_members": 3,
+        "ensemble_epochs": 100,
         "pretrain_episodes": 400,
         "pretrain_epochs": 100,
         "held_out_routes": 10,
@@ -268,83 +274,103 @@ def part_imitation(out: Path, quick: bool = False) -> dict[str, Any]:
 
 
 def part_random(out: Path, quick: bool = False) -> dict[str, Any]:
-    """A clone trained on random routes only (BC + DAgger), evaluated on thesis routes 2–6."""
+    """A clone trained on random routes only (BC + DAgger, then an ensemble refit on the
+    aggregated labels), evaluated on thesis routes 2–6 and on held-out random routes.
+
+    The DAgger stage (``<out>/dagger-random``, most of the time) is reused when that folder
+    already holds a finished run with exactly these arguments."""
+    from agents.imitation import fit_ensemble
     from agents.pipeline import ImitationArgs, imitate
 
     b = _budget(quick)
     start = time.perf_counter()
-    run_dir = imitate(
-        ImitationArgs(
-            out=str(out / "dagger-random"),
-            route="random",
-            efficiency_map=THESIS_MAP,
-            episodes=b["random_episodes"],
-            random_starts=False,  # every route is new: its start is the state to learn
-            dagger_rounds=b["random_rounds"],
-            dagger_episodes=b["random_dagger_episodes"],
-            label_margin_s=RANDOM_LABEL_MARGIN_S,
-            epochs=b["random_epochs"],
-            seed=0,
-            hyperparams=dict(RANDOM_HYPERPARAMS),
-            demo_minutes=b["random_demo_minutes"],
-            round_minutes=b["random_round_minutes"],
-            pretrain_episodes=b["pretrain_episodes"],
-            pretrain_epochs=b["pretrain_epochs"],
-        )
+    args = ImitationArgs(
+        out=str(out / "dagger-random"),
+        route="random",
+        efficiency_map=THESIS_MAP,
+        episodes=b["random_episodes"],
+        random_starts=False,  # every route is new: its start is the state to learn
+        dagger_rounds=b["random_rounds"],
+        dagger_episodes=b["random_dagger_episodes"],
+        label_margin_s=RANDOM_LABEL_MARGIN_S,
+        epochs=b["random_epochs"],
+        seed=0,
+        hyperparams=dict(RANDOM_HYPERPARAMS),
+        demo_minutes=b["random_demo_minutes"],
+        round_minutes=b["random_round_minutes"],
+        pretrain_episodes=b["pretrain_episodes"],
+        pretrain_epochs=b["pretrain_epochs"],
     )
-    wall = time.perf_counter() - start
+    run_dir = Path(args.out)
+    reused = finished_clone(run_dir, args)
+    if reused:
+        print(f"reusing the finished DAgger run in {run_dir} (same arguments)")
+    else:
+        imitate(args)
     info = json.loads((run_dir / "imitation.json").read_text())
+    ens_start = time.perf_counter()
+    ens_dir = fit_ensemble(
+        run_dir,
+        out / "ensemble-random",
+        members=b["ensemble_members"],
+        epochs=b["ensemble_epochs"],
+    )
+    ens_wall = time.perf_counter() - ens_start
     config = EnvConfig("thesis-2", "thesis", THESIS_MAP)
     refs = ExpertReferences(config)
     routes = list(UNSEEN_ROUTES)
+    ens, single = str(ens_dir), str(run_dir)
     keep: list[Evaluation] = []
-    rows = [_evaluate(str(run_dir), config, routes, refs, "dagger-random (routes 2-6)", keep)]
+    rows = [_evaluate(ens, config, routes, refs, "ensemble-random (routes 2-6)", keep)]
+    rows.append(_evaluate(ens, config, routes, refs, "ensemble, stop guard only", guards=False))
+    rows.append(_evaluate(ens, config, routes, refs, "ensemble, no hold deadband", no_hold=True))
     rows.append(
-        _evaluate(
-            str(run_dir), config, routes, refs, "dagger-random, stop guard only", guards=False
-        )
-    )
-    rows.append(
-        _evaluate(
-            str(run_dir), config, routes, refs, "dagger-random, no hold deadband", no_hold=True
-        )
-    )
-    rows.append(
-        _evaluate(
-            str(run_dir),
-            config,
-            routes,
-            refs,
-            "dagger-random, no approach controller",
-            no_approach=True,
-        )
+        _evaluate(ens, config, routes, refs, "ensemble, no approach controller", no_approach=True)
     )
     for route in routes:
-        rows.append(_evaluate(str(run_dir), config, [route], refs, "dagger-random"))
+        rows.append(_evaluate(ens, config, [route], refs, "ensemble-random"))
+    rows.append(_evaluate(single, config, routes, refs, "dagger-random (one network)", keep))
+    rows.append(
+        _evaluate(
+            single, config, routes, refs, "dagger-random, no approach controller", no_approach=True
+        )
+    )
     rows.append(_evaluate("baseline:rule", config, routes, refs, "baseline:rule (2-6)", keep))
     held_out = held_out_routes(b["held_out_routes"])
     label = f"({len(held_out)} held-out random)"
-    rows.append(_evaluate(str(run_dir), config, held_out, refs, f"dagger-random {label}"))
+    rows.append(_evaluate(ens, config, held_out, refs, f"ensemble-random {label}"))
     rows.append(
-        _evaluate(
-            str(run_dir),
-            config,
-            held_out,
-            refs,
-            f"dagger-random {label}, stop guard only",
-            guards=False,
-        )
+        _evaluate(ens, config, held_out, refs, f"ensemble {label}, stop guard only", guards=False)
     )
+    rows.append(_evaluate(single, config, held_out, refs, f"dagger-random {label}"))
     rows.append(_evaluate("baseline:rule", config, held_out, refs, f"baseline:rule {label}"))
     figures = _figures(keep, config, routes, refs, out, "random")
     return {
         "part": "random",
-        "wall_s": round(wall, 1),
+        "dagger_wall_s": info["wall_s"],
+        "dagger_reused": reused,
+        "ensemble_wall_s": round(ens_wall, 1),
+        "wall_s": round(time.perf_counter() - start, 1),
         "pairs": info["history"][-1]["pairs"],
         "episodes": info["history"][-1]["episodes"],
+        "ensemble_members": b["ensemble_members"],
         "figures": figures,
         "rows": rows,
     }
+
+
+def finished_clone(run_dir: Path, args: Any) -> bool:
+    """Whether ``run_dir`` holds a finished clone (model, demonstrations, ``imitation.json``)
+    made with exactly the arguments ``args`` (:class:`agents.pipeline.ImitationArgs`)."""
+    from dataclasses import asdict
+
+    info_file = run_dir / "imitation.json"
+    if not all((run_dir / f).exists() for f in ("model.zip", "demonstrations.npz", "args.json")):
+        return False
+    if not info_file.exists():
+        return False
+    recorded = json.loads(info_file.read_text()).get("args")
+    return recorded == json.loads(json.dumps(asdict(args), default=str))
 
 
 def held_out_routes(n: int) -> list[Route]:

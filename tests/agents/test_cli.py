@@ -1,4 +1,5 @@
-"""CLI round trip in a temporary folder: train 64 steps → evaluate → rerun from the folder."""
+"""CLI round trips in a temporary folder: train 64 steps → evaluate → rerun from the folder;
+imitate → ensemble → evaluate."""
 
 from __future__ import annotations
 
@@ -80,6 +81,22 @@ def test_errors_are_reported_not_raised(tmp_path: Path, capsys) -> None:
     assert main(["train", "--from-run", str(tmp_path)]) == 2
 
 
+def test_imitate_then_ensemble_then_evaluate(tmp_path: Path, capsys) -> None:
+    clone, ens = tmp_path / "bc", tmp_path / "ens"
+    argv = "imitate --route thesis-1 --map none --episodes 1 --epochs 3"
+    net = ["--hyperparams", "policy_kwargs.net_arch=[8]"]
+    assert main([*argv.split(), *net, "--out", str(clone)]) == 0
+    assert (clone / "demonstrations.npz").exists()
+    argv = f"ensemble --from {clone} --members 2 --epochs 2 --out {ens}"
+    assert main(argv.split()) == 0
+    assert (ens / "members" / "1.zip").exists()
+    capsys.readouterr()
+    assert main(["evaluate", "--model", str(ens), "--map", "none", "--no-expert", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["episodes"] == 1
+    assert main(["ensemble", "--from", str(tmp_path), "--out", str(ens)]) == 2
+    assert "not a clone run folder" in capsys.readouterr().err
+
+
 def test_evaluate_a_plan_file(tmp_path: Path, capsys) -> None:
     from agents.baselines import tune_rule_based
     from limetime_env.route import Route
@@ -104,7 +121,13 @@ def test_results_command_runs_end_to_end_in_quick_mode(tmp_path: Path) -> None:
     for part in ("rl", "imitation", "random"):
         assert (tmp_path / f"{part}.json").exists() and f"== {part}" in text
     random = json.loads((tmp_path / "random.json").read_text())
-    assert "dagger-random, no approach controller" in [r["model"] for r in random["rows"]]
+    models = [r["model"] for r in random["rows"]]
+    assert models[0] == "ensemble-random (routes 2-6)" and not random["dagger_reused"]
+    assert "dagger-random, no approach controller" in models
+    assert (tmp_path / "ensemble-random" / "members" / "1.zip").exists()
+    # A second run reuses the finished DAgger stage (same arguments) and refits the ensemble.
+    run_results(tmp_path, quick=True, only=["random"])
+    assert json.loads((tmp_path / "random.json").read_text())["dagger_reused"]
     from agents.results import approach_sweep
 
     table = approach_sweep(str(tmp_path / "dagger-random"), [0.0, 0.25], n_routes=1)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +18,7 @@ from agents.imitation import (
     action_error,
     behaviour_cloning,
     dagger,
+    fit_ensemble,
     new_model,
     save_clone,
 )
@@ -93,3 +95,35 @@ def test_applied_mse_charges_only_outputs_short_of_a_bound() -> None:
     assert pred.grad is not None
     assert pred.grad[0] == 0.0 and pred.grad[2] == 0.0  # met bounds pull nothing
     assert pred.grad[1] < 0.0 and pred.grad[3] > 0.0 and pred.grad[5] > 0.0
+
+
+def test_ensemble_averages_fresh_members_fit_on_a_clones_demonstrations(
+    demos, tmp_path: Path
+) -> None:
+    from agents.drivers import EnsembleModel
+
+    hp = {"policy_kwargs.net_arch": [16]}
+    model = new_model("ppo", CONFIG, hp, seed=0)
+    source = save_clone(model, tmp_path / "bc", "ppo", CONFIG, "bc", {}, hyperparams=hp)
+    demos.save(source / "demonstrations.npz")
+    run = fit_ensemble(source, tmp_path / "ens", members=3, epochs=20, log=lambda _: None)
+    assert sorted(p.name for p in (run / "members").iterdir()) == ["1.zip", "2.zip"]
+    driver = load_driver(str(run), CONFIG)
+    assert isinstance(driver.model, EnsembleModel) and len(driver.model.members) == 3
+    # Its action is the members' mean, and the members differ (fresh seeds).
+    obs = demos.observations[:5]
+    each = [m.predict(obs, deterministic=True)[0] for m in driver.model.members]
+    assert not np.allclose(each[0], each[1])
+    assert np.allclose(driver.model.predict(obs)[0], np.mean(each, axis=0), atol=1e-6)
+    # Fitting learnt: every member is closer to the labels than an untrained network.
+    info = json.loads((run / "imitation.json").read_text())
+    assert info["members"] == 3 and max(info["action_rmse"]) < action_error(model, demos)
+    result = evaluate_policy(driver, CONFIG.make(), 1).episodes[0]
+    assert np.isfinite(result.objective_MJ)
+
+
+def test_ensemble_refuses_bad_input(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="at least 2 members, got members=1"):
+        fit_ensemble(tmp_path, tmp_path / "e", members=1)
+    with pytest.raises(ValueError, match="not a clone run folder"):
+        fit_ensemble(tmp_path, tmp_path / "e")
