@@ -12,12 +12,13 @@ Modules (one idea each):
 * :mod:`agents.baselines` — plan replay and the rule-based driver (traction, cruise, coast,
   brake; coasting point by bisection).
 * :mod:`agents.demonstrations` — expert demonstrations and the Minari export.
-* :mod:`agents.imitation` — behaviour cloning and DAgger in torch on SB3 policies.
+* :mod:`agents.imitation` — behaviour cloning, DAgger and ensembles in torch on SB3 policies.
 * :mod:`agents.pipeline` — ``limetime imitate``: demonstrations → BC → DAgger → clone.
 * :mod:`agents.wrappers` — the optional incremental ("hold or change") action.
 * :mod:`agents.features` — optional observation features (time pressure, route preview).
 * :mod:`agents.forces` — actions ↔ forces, forces that reach a speed, the braking curve, and
-  the learned drivers' station-approach guards (stop, arrival, braking curve).
+  the learned drivers' station-approach guards (stop, arrival, braking curve) and their
+  optional station-approach controller (a constant brake to the platform).
 * :mod:`agents.state` — the exact train state read from the environment's ``info``.
 * :mod:`agents.report` — comparison table and speed-profile figure.
 * :mod:`agents.results` — ``limetime results``: the headline numbers, one command.

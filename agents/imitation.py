@@ -1,4 +1,4 @@
-"""Behaviour cloning and DAgger into SB3 policies, in plain torch.
+"""Behaviour cloning, DAgger and ensembles of SB3 policies, in plain torch.
 
 (The ``imitation`` library cannot be installed beside gymnasium 1.x, so these are written
 here; they are small on purpose.)
@@ -11,6 +11,8 @@ here; they are small on purpose.)
 * :func:`dagger` (Ross, Gordon & Bagnell, 2011): clone the expert's demonstrations, then
   repeatedly let the *learner* drive (with a little action noise), have the closed-loop expert
   label every state it visits, aggregate, and re-fit.
+* :func:`fit_ensemble`: fresh networks fit on a clone's aggregated labels, their actions
+  averaged at evaluation (:class:`agents.drivers.EnsembleModel`).
 
 The cloned model is an ordinary SB3 model of the chosen algorithm, saved as a run folder
 (``model.zip`` + ``args.json``), so ``limetime evaluate --model DIR`` scores it and
