@@ -127,3 +127,19 @@ def test_ensemble_refuses_bad_input(tmp_path: Path) -> None:
         fit_ensemble(tmp_path, tmp_path / "e", members=1)
     with pytest.raises(ValueError, match="not a clone run folder"):
         fit_ensemble(tmp_path, tmp_path / "e")
+
+
+def test_finished_clone_needs_the_same_arguments(tmp_path: Path) -> None:
+    from dataclasses import asdict, replace
+
+    from agents.pipeline import ImitationArgs
+    from agents.results import finished_clone
+
+    args = ImitationArgs(out=str(tmp_path), route="random", episodes=3)
+    assert not finished_clone(tmp_path, args)  # empty folder
+    for name in ("model.zip", "demonstrations.npz", "args.json"):
+        (tmp_path / name).write_text("x")
+    (tmp_path / "imitation.json").write_text(json.dumps({"args": asdict(args)}))
+    assert finished_clone(tmp_path, args)
+    assert not finished_clone(tmp_path, replace(args, episodes=4))
+    assert not finished_clone(tmp_path, replace(args, hyperparams={"approach_brake": 0.5}))
