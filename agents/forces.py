@@ -249,15 +249,17 @@ def constant_stop_force(
     when no force in ``[−braking, 0]`` does (coasting already stops short, or full braking
     cannot stop in time). Bisection on the exact interval steps."""
     lo, hi = -float(braking), 0.0
-    if _trip_end(stepper, i, E0, hi)[0] <= e_end or _trip_end(stepper, i, E0, lo)[0] > e_end:
+    end_hi, duration = _trip_end(stepper, i, E0, hi)
+    if end_hi <= e_end or _trip_end(stepper, i, E0, lo)[0] > e_end:
         return None
     for _ in range(APPROACH_BISECTION_STEPS):
         mid = 0.5 * (lo + hi)
-        if _trip_end(stepper, i, E0, mid)[0] < e_end:
+        end_mid, duration_mid = _trip_end(stepper, i, E0, mid)
+        if end_mid < e_end:
             lo = mid
         else:
-            hi = mid
-    return hi, _trip_end(stepper, i, E0, hi)[1]
+            hi, duration = mid, duration_mid
+    return hi, duration
 
 
 APPROACH_BISECTION_STEPS = 32

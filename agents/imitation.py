@@ -37,6 +37,7 @@ from agents.drivers import MEMBERS_DIR, Driver, SB3Driver
 from agents.envs import EnvConfig
 from agents.features import FeatureWrapper, ObservationFeatures
 from agents.hyperparams import ALGOS, ENV_ID, algo_kwargs, load_hyperparams
+from agents.train import TrainArgs
 from agents.wrappers import ActionMap
 
 
@@ -392,25 +393,22 @@ def fit_ensemble(
     if int(epochs) < 1:
         raise ValueError(f"ensemble epochs must be at least 1, got {epochs!r}")
     source = Path(source)
-    demo_file, args_file = source / "demonstrations.npz", source / "args.json"
-    if not demo_file.exists() or not args_file.exists():
+    demo_file = source / "demonstrations.npz"
+    if not demo_file.exists() or not (source / "args.json").exists():
         raise ValueError(
             f"{source} is not a clone run folder with demonstrations (needs args.json and "
             "demonstrations.npz, as `limetime imitate` writes)"
         )
-    run = json.loads(args_file.read_text())
-    config = EnvConfig(
-        run["route"], run["vehicle"], run["efficiency_map"], dict(run.get("env_kwargs") or {})
-    )
-    hyperparams = dict(run.get("hyperparams") or {})
-    params = load_hyperparams(run["algo"], ENV_ID, hyperparams)
+    run = TrainArgs.from_run(source)  # a clone's args.json is a run's (save_clone)
+    config, hyperparams, algo = run.env_config, dict(run.hyperparams), run.algo
+    params = load_hyperparams(algo, ENV_ID, hyperparams)
     mapping = ActionMap.of(params.get("incremental_action"))
     demos = Demonstrations.load(demo_file)
     start = time.perf_counter()
     models, errors = [], []
     for j in range(int(members)):
         torch.manual_seed(seed + j)
-        model = new_model(run["algo"], config, hyperparams, seed=seed + j)
+        model = new_model(algo, config, hyperparams, seed=seed + j)
         behaviour_cloning(model, demos, BCConfig(epochs=int(epochs), seed=seed + j), mapping)
         models.append(model)
         errors.append(action_error(model, demos, mapping))
@@ -418,7 +416,7 @@ def fit_ensemble(
     run_dir = save_clone(
         models[0],
         out,
-        run["algo"],
+        algo,
         config,
         method="ensemble",
         details={

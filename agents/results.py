@@ -324,16 +324,12 @@ def part_random(out: Path, quick: bool = False) -> dict[str, Any]:
     rows = [_evaluate(ens, config, routes, refs, "ensemble-random (routes 2-6)", keep)]
     rows.append(_evaluate(ens, config, routes, refs, "ensemble, stop guard only", guards=False))
     rows.append(_evaluate(ens, config, routes, refs, "ensemble, no hold deadband", no_hold=True))
-    rows.append(
-        _evaluate(ens, config, routes, refs, "ensemble, no approach controller", no_approach=True)
-    )
+    rows.append(_evaluate(ens, config, routes, refs, "ensemble, no approach controller", share=0))
     for route in routes:
         rows.append(_evaluate(ens, config, [route], refs, "ensemble-random"))
     rows.append(_evaluate(single, config, routes, refs, "dagger-random (one network)", keep))
     rows.append(
-        _evaluate(
-            single, config, routes, refs, "dagger-random, no approach controller", no_approach=True
-        )
+        _evaluate(single, config, routes, refs, "dagger-random, no approach controller", share=0)
     )
     rows.append(_evaluate("baseline:rule", config, routes, refs, "baseline:rule (2-6)", keep))
     held_out = held_out_routes(b["held_out_routes"])
@@ -364,12 +360,10 @@ def finished_clone(run_dir: Path, args: Any) -> bool:
     made with exactly the arguments ``args`` (:class:`agents.pipeline.ImitationArgs`)."""
     from dataclasses import asdict
 
-    info_file = run_dir / "imitation.json"
-    if not all((run_dir / f).exists() for f in ("model.zip", "demonstrations.npz", "args.json")):
+    files = ("model.zip", "demonstrations.npz", "args.json", "imitation.json")
+    if not all((run_dir / f).exists() for f in files):
         return False
-    if not info_file.exists():
-        return False
-    recorded = json.loads(info_file.read_text()).get("args")
+    recorded = json.loads((run_dir / "imitation.json").read_text()).get("args")
     return recorded == json.loads(json.dumps(asdict(args), default=str))
 
 
@@ -423,20 +417,17 @@ def _evaluate(
     keep: list[Evaluation] | None = None,
     no_hold: bool = False,
     guards: bool = True,
-    no_approach: bool = False,
     share: float | None = None,
 ) -> dict[str, Any]:
     """The summary row of ``spec`` (its evaluation appended to ``keep`` for the figures;
     ``no_hold`` switches a learned driver's hold deadband off, ``guards=False`` its arrival
-    and braking-curve guards (the stop guard stays), ``no_approach`` its station-approach
-    controller, to show what they do; ``share`` sets that controller's share)."""
+    and braking-curve guards (the stop guard stays), to show what they do; ``share`` sets its
+    station-approach controller's share, 0 = off)."""
     from agents.drivers import load_driver
 
     driver = load_driver(spec, config)
     if no_hold:
         driver.hold_tolerance = 0.0
-    if no_approach:
-        driver.approach_brake = 0.0
     if share is not None:
         driver.approach_brake = share
     if not guards:
