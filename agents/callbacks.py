@@ -8,11 +8,15 @@ and closes its bar at the start and end of training).
   ``evaluations.csv``/``evaluations.json`` and the TensorBoard log, and saves the best model
   (lowest objective among evaluations where every episode was on time; before any such
   evaluation, the highest mean return).
+
+Every file is written atomically (:func:`save_model`, :func:`limetime_env.cliutil.atomic_path`):
+an interrupted run leaves the previous version of each file, never half of one.
 """
 
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
 import time
@@ -24,6 +28,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from tqdm import tqdm
 
 from agents.evaluate import Evaluation
+from limetime_env.cliutil import atomic_path, atomic_write_text
 
 EVAL_COLUMNS = (
     "timesteps",
@@ -40,6 +45,21 @@ EVAL_COLUMNS = (
     "best",
 )
 """Columns of ``evaluations.csv`` (and keys of each ``evaluations.json`` row)."""
+
+
+def save_model(model: Any, path: str | Path) -> Path:
+    """``model.save(path)`` (an SB3 model, ``.zip``) written under a temporary name in the
+    same folder and renamed into place when complete."""
+    with atomic_path(path, suffix=".zip") as tmp:
+        model.save(tmp)
+    return Path(path)
+
+
+def save_vec_normalize(vec_normalize: Any, path: str | Path) -> Path:
+    """``VecNormalize.save(path)``, atomically (as :func:`save_model`)."""
+    with atomic_path(path) as tmp:
+        vec_normalize.save(str(tmp))
+    return Path(path)
 
 
 class ProgressBar(BaseCallback):
@@ -60,6 +80,10 @@ class ProgressBar(BaseCallback):
         return True
 
     def _on_training_end(self) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Close the bar (also after an interrupted ``learn``, which skips the end hook)."""
         if self._bar is not None:
             self._bar.close()
             self._bar = None
@@ -118,10 +142,10 @@ class EvalHistory(BaseCallback):
         row["best"] = self.best_key is None or key > self.best_key
         if row["best"]:
             self.best_key = key
-            self.model.save(self.run_dir / "best_model.zip")
+            save_model(self.model, self.run_dir / "best_model.zip")
             vec_normalize = self.model.get_vec_normalize_env()
             if vec_normalize is not None:
-                vec_normalize.save(str(self.run_dir / "best_vecnormalize.pkl"))
+                save_vec_normalize(vec_normalize, self.run_dir / "best_vecnormalize.pkl")
         self.rows.append(row)
         for name in ("objective_MJ", "energy_MJ", "on_time_rate", "gap_pct", "arrival_s"):
             if row.get(name) is not None:
@@ -131,8 +155,9 @@ class EvalHistory(BaseCallback):
         return row
 
     def _write(self) -> None:
-        with (self.run_dir / "evaluations.csv").open("w", newline="") as fh:
-            writer = csv.DictWriter(fh, fieldnames=list(EVAL_COLUMNS))
-            writer.writeheader()
-            writer.writerows(self.rows)
-        (self.run_dir / "evaluations.json").write_text(json.dumps(self.rows, indent=1))
+        text = io.StringIO(newline="")
+        writer = csv.DictWriter(text, fieldnames=list(EVAL_COLUMNS))
+        writer.writeheader()
+        writer.writerows(self.rows)
+        atomic_write_text(self.run_dir / "evaluations.csv", text.getvalue())
+        atomic_write_text(self.run_dir / "evaluations.json", json.dumps(self.rows, indent=1))

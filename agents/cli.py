@@ -1,5 +1,14 @@
 """``limetime train | evaluate | imitate | ensemble | demos | results`` (registered by
-:mod:`limetime_env.cli`). Thin: parse, build the typed arguments, call the library."""
+:mod:`limetime_env.cli`). Thin: parse, build the typed arguments, call the library.
+
+Registering imports nothing heavy (the standard library, :mod:`limetime_env.cliutil` and
+:mod:`agents.results_args`): torch, Stable-Baselines3 and Gymnasium load inside the command
+functions, so ``limetime --help``, ``simulate`` and ``solve`` do not pay for them.
+
+Every command checks its options and output paths before it starts any work: a mistake is a
+:class:`~limetime_env.cliutil.UsageError` (one line, exit 2), counts use the positive-number
+argument types, and no file or run folder is replaced without ``--overwrite``.
+"""
 
 from __future__ import annotations
 
@@ -10,6 +19,18 @@ import json
 import sys
 from pathlib import Path
 from typing import Any
+
+from limetime_env.cliutil import (
+    UsageError,
+    add_overwrite,
+    nonnegative_float,
+    nonnegative_int,
+    output_dir,
+    output_file,
+    positive_float,
+    positive_int,
+    unit_interval,
+)
 
 ALGO_CHOICES = ("a2c", "ddpg", "ppo", "sac", "td3", "tqc")
 
@@ -42,13 +63,34 @@ def _env_options(p: argparse.ArgumentParser, route_default: str | None = "thesis
 
 
 def _env_kwargs(items: list[str]) -> dict[str, Any]:
+    """``["lookahead=3"]`` → ``{"lookahead": 3}`` (keys are checked against the environment
+    by :func:`agents.envs.check_env_kwargs` where the config is built)."""
     out = {}
     for item in items:
         key, sep, text = item.partition("=")
-        if not sep:
-            raise ValueError(f"--env-kwarg {item!r} must read KEY=JSON")
-        out[key] = json.loads(text)
+        if not sep or not key.strip():
+            raise UsageError(
+                f"--env-kwarg {item!r} must read KEY=JSON, e.g. lookahead=3 or "
+                'reward_weights={"stall": 1000}'
+            )
+        try:
+            out[key.strip()] = json.loads(text)
+        except ValueError:
+            raise UsageError(
+                f"--env-kwarg {item!r}: the value {text!r} is not JSON (numbers as 3 or 0.5, "
+                'strings in double quotes, mappings as {"stall": 1000})'
+            ) from None
     return out
+
+
+def _env_config(args: argparse.Namespace, route: str) -> Any:
+    """The checked :class:`agents.envs.EnvConfig` of the options (route, vehicle, map and
+    ``--env-kwarg``: unknown names fail here, before any work)."""
+    from agents.envs import EnvConfig
+
+    config = EnvConfig(route, args.vehicle, _map(args.map), _env_kwargs(args.env_kwarg))
+    config.check()
+    return config
 
 
 def _map(name: str) -> str | None:
@@ -60,9 +102,13 @@ def _register_train(sub: Any) -> None:
     p = sub.add_parser("train", help="train an SB3 agent on LiMETIME-v0 into a run folder")
     p.add_argument("--algo", choices=ALGO_CHOICES, help="algorithm")
     p.add_argument("--route", default="thesis-1", help="route name, JSON path, or 'random'")
-    p.add_argument("--timesteps", type=int, help="budget (default: n_timesteps of the YAML)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--n-envs", type=int, help="parallel envs (default: n_envs of the YAML)")
+    p.add_argument(
+        "--timesteps", type=positive_int, help="budget (default: n_timesteps of the YAML)"
+    )
+    p.add_argument("--seed", type=nonnegative_int, default=0)
+    p.add_argument(
+        "--n-envs", type=positive_int, help="parallel envs (default: n_envs of the YAML)"
+    )
     p.add_argument("--out", help="run folder (default: runs/<algo>-<route>-s<seed>)")
     _env_options(p)
     p.add_argument("--init-from", help="run folder whose policy weights start this run")
@@ -75,10 +121,12 @@ def _register_train(sub: Any) -> None:
         "(repeatable)",
     )
     p.add_argument("--vec-env", choices=("dummy", "subproc"), default="dummy")
-    p.add_argument("--eval-freq", type=int, default=20_000, help="env steps between evaluations")
-    p.add_argument("--eval-episodes", type=int, default=1)
+    p.add_argument(
+        "--eval-freq", type=positive_int, default=20_000, help="env steps between evaluations"
+    )
+    p.add_argument("--eval-episodes", type=positive_int, default=1)
     p.add_argument("--eval-route", action="append", help="evaluation route (repeatable)")
-    p.add_argument("--max-minutes", type=float, help="stop after this wall time")
+    p.add_argument("--max-minutes", type=positive_float, help="stop after this wall time")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-expert", action="store_true", help="evaluate without the expert gap")
     p.add_argument(
@@ -86,6 +134,7 @@ def _register_train(sub: Any) -> None:
         help="rerun the arguments stored in this run folder; options typed beside it override "
         "the stored ones (e.g. --seed 1 --out DIR)",
     )
+    add_overwrite(p, "the run in a non-empty --out folder (its model, evaluations, summary)")
     p.set_defaults(func=cmd_train, parser=p)
 
 
@@ -112,7 +161,7 @@ def train_args(args: argparse.Namespace) -> Any:
     ``--from-run DIR`` the stored ones, overridden by the options typed beside it, written to
     ``DIR-rerun`` unless ``--out`` is typed; never into a folder that already holds a run."""
     from agents.hyperparams import parse_overrides
-    from agents.train import TrainArgs
+    from agents.train import TrainArgs, check_out_folder
 
     stored = TrainArgs.from_run(args.from_run) if args.from_run else None
     algo = args.algo or (stored.algo if stored else None)
@@ -140,7 +189,7 @@ def train_args(args: argparse.Namespace) -> Any:
         expert_reference=not args.no_expert,
     )
     if stored is not None:
-        typed = _typed_options(args) - {"from_run"}
+        typed = _typed_options(args) - {"from_run", "overwrite"}
         fields = {_RENAMED.get(dest, dest) for dest in typed}
         changes = {name: getattr(targs, name) for name in fields}
         for name in ("hyperparams", "env_kwargs"):  # typed entries update the stored ones
@@ -149,10 +198,8 @@ def train_args(args: argparse.Namespace) -> Any:
         if "out" not in typed:
             changes["out"] = f"{str(args.from_run).rstrip('/')}-rerun"
         targs = dataclasses.replace(stored, **changes)
-    if (Path(targs.out) / "args.json").exists():
-        raise ValueError(
-            f"--out {targs.out} already holds a run (args.json); choose another folder or delete it"
-        )
+    targs = dataclasses.replace(targs, overwrite=bool(args.overwrite))
+    check_out_folder(targs.out, targs.overwrite)
     return targs
 
 
@@ -162,12 +209,32 @@ def cmd_train(args: argparse.Namespace) -> int:
 
     run_dir = train(train_args(args), argv=["limetime", *args.argv])
     summary = json.loads((run_dir / "summary.json").read_text())
-    print(
-        f"{run_dir}: objective {_fmt(summary['objective_MJ'], ' MJ')}, gap "
-        f"{_fmt(summary['gap_pct'], ' %')}, on time {summary['on_time_rate']:.0%}, "
-        f"{summary['timesteps']} steps in {summary['train_wall_s']:.0f} s"
-    )
+    print(f"{run_dir}: {summary_line(summary)}")
     return 0
+
+
+def summary_line(summary: dict[str, Any]) -> str:
+    """The outcome of a run's final evaluation (``summary.json``) in one line: the numbers
+    when every trip was on time, else the verdict first (``failed (stalled at 1757.9 m)``,
+    ``arrived 12.3 s late``) and the numbers only where completed trips give them."""
+    steps = f"{summary.get('timesteps')} steps in {_fmt(summary.get('train_wall_s'), ' s', 0)}"
+    objective, gap = summary.get("objective_MJ"), summary.get("gap_pct")
+    on_time = summary.get("on_time_rate")
+    status = summary.get("status")
+    if status == "on time" or (status is None and objective is not None and on_time == 1.0):
+        return (
+            f"objective {_fmt(objective, ' MJ')}, gap {_fmt(gap, ' %')}, "
+            f"on time {on_time:.0%}, {steps}"
+        )
+    verdict = summary.get("verdict") or (
+        "failed (no completed trip)" if objective is None else f"on time {_fmt(on_time, '', 2)}"
+    )
+    parts = [verdict]
+    if objective is not None:
+        n = summary.get("n_completed")
+        over = f" over {n} completed trip{'s' if n != 1 else ''}" if n is not None else ""
+        parts.append(f"objective {_fmt(objective, ' MJ')}{over}, gap {_fmt(gap, ' %')}")
+    return ", ".join([*parts, steps])
 
 
 # ---------------------------------------------------------------------------- evaluate
@@ -182,13 +249,10 @@ def _register_evaluate(sub: Any) -> None:
         help="expert | plan | plan:FILE | baseline:rule | RUN_DIR | RUN_DIR/best (repeatable)",
     )
     p.add_argument("--route", action="append", help="route (repeatable; default thesis-1)")
-    p.add_argument("--episodes", type=int, default=1, help="episodes per route")
+    p.add_argument("--episodes", type=positive_int, default=1, help="episodes per route")
     _env_options(p)
     p.add_argument("--json", action="store_true", help="print the summaries as JSON")
-    p.add_argument(
-        "--figure",
-        help="PNG of the speed profiles (default with several models: speed_profiles.png)",
-    )
+    p.add_argument("--figure", help="write a PNG of the speed profiles to this file")
     p.add_argument("--no-expert", action="store_true", help="skip the expert comparison")
     p.add_argument(
         "--no-guards",
@@ -198,38 +262,43 @@ def _register_evaluate(sub: Any) -> None:
     )
     p.add_argument(
         "--approach-brake",
-        type=float,
+        type=unit_interval,
         metavar="SHARE",
-        help="learned drivers with their station-approach controller at this share instead "
-        "of the run's (0 = off; agents.forces.approach_action)",
+        help="learned drivers with their station-approach controller at this share in [0, 1] "
+        "instead of the run's (0 = off; agents.forces.approach_action)",
     )
+    add_overwrite(p, "an existing --figure file")
     p.set_defaults(func=cmd_evaluate)
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
     """``limetime evaluate``."""
     from agents.drivers import load_driver
-    from agents.envs import EnvConfig
     from agents.evaluate import ExpertReferences, evaluate_on_routes
     from agents.report import comparison_table, speed_profile_figure
+    from limetime_env.cliutil import atomic_path
 
-    if args.approach_brake is not None and not 0.0 <= args.approach_brake <= 1.0:
-        raise SystemExit(
-            f"--approach-brake must be in [0, 1] (0 = off), got {args.approach_brake!r}"
-        )
+    figure = None
+    if args.figure is not None:
+        figure = output_file(args.figure, option="--figure", overwrite=args.overwrite)
     routes = args.route or ["thesis-1"]
-    config = EnvConfig(routes[0], args.vehicle, _map(args.map), _env_kwargs(args.env_kwarg))
-    refs = None if args.no_expert else ExpertReferences(config)
-    evaluations = []
-    for spec in args.model:
+    config = _env_config(args, routes[0])
+    for route in routes[1:]:
+        if not config.with_route(route).is_random:
+            config.with_route(route).route_obj()
+    drivers = []
+    for spec in args.model:  # every model is loaded before the first is evaluated
         driver = load_driver(spec, config)
         if args.no_guards and hasattr(driver, "arrival_guard"):
             driver.arrival_guard = driver.curve_guard = False
         if args.approach_brake is not None and hasattr(driver, "approach_brake"):
             driver.approach_brake = args.approach_brake
-        evaluations.append(
-            evaluate_on_routes(driver, config, routes, refs, args.episodes, name=spec)
-        )
+        drivers.append((spec, driver))
+    refs = None if args.no_expert else ExpertReferences(config)
+    evaluations = [
+        evaluate_on_routes(driver, config, routes, refs, args.episodes, name=spec)
+        for spec, driver in drivers
+    ]
     summaries = [e.summary() for e in evaluations]
     if args.json:
         print(
@@ -237,9 +306,9 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         )
     else:
         print(comparison_table(summaries))
-    figure = args.figure or ("speed_profiles.png" if len(args.model) > 1 else None)
-    if figure:
-        speed_profile_figure(evaluations, config, routes[0], refs, figure)
+    if figure is not None:
+        with atomic_path(figure) as tmp:
+            speed_profile_figure(evaluations, config, routes[0], refs, tmp)
         print(f"figure: {figure}", file=sys.stderr if args.json else sys.stdout)
     return 0
 
@@ -255,22 +324,29 @@ def _register_imitate(sub: Any) -> None:
     )
     p.add_argument("--route", default="thesis-1", help="route name or 'random'")
     _env_options(p)
-    p.add_argument("--episodes", type=int, default=20, help="expert demonstration episodes")
+    p.add_argument(
+        "--episodes", type=positive_int, default=20, help="expert demonstration episodes"
+    )
     p.add_argument("--random-starts", action="store_true", help="start demos at random states")
-    p.add_argument("--dagger", type=int, default=0, metavar="ROUNDS", help="DAgger rounds")
-    p.add_argument("--dagger-episodes", type=int, default=10, help="learner episodes per round")
-    p.add_argument("--epochs", type=int, default=1000)
+    p.add_argument(
+        "--dagger", type=nonnegative_int, default=0, metavar="ROUNDS", help="DAgger rounds"
+    )
+    p.add_argument(
+        "--dagger-episodes", type=positive_int, default=10, help="learner episodes per round"
+    )
+    p.add_argument("--epochs", type=positive_int, default=1000)
     p.add_argument("--loss", choices=("mse", "nll"), default="mse")
     p.add_argument(
         "--label-margin",
-        type=float,
+        type=nonnegative_float,
         default=0.0,
         metavar="SECONDS",
         help="the expert labels plan for the deadline minus this (default 0)",
     )
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=nonnegative_int, default=0)
     p.add_argument("--hyperparams", action="append", default=[], metavar="KEY=YAML")
     p.add_argument("--out", required=True, help="run folder of the clone")
+    add_overwrite(p, "the files of a non-empty --out folder")
     p.set_defaults(func=cmd_imitate)
 
 
@@ -280,10 +356,15 @@ def _register_ensemble(sub: Any) -> None:
         help="fit fresh networks on a clone's demonstrations; the driver averages them",
     )
     p.add_argument("--from", dest="source", required=True, metavar="DIR", help="a clone run")
-    p.add_argument("--members", type=int, default=3, help="networks (default: 3)")
-    p.add_argument("--epochs", type=int, default=100, help="epochs per network (default: 100)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the first network")
+    p.add_argument(
+        "--members", type=positive_int, default=3, help="networks, at least 2 (default: 3)"
+    )
+    p.add_argument(
+        "--epochs", type=positive_int, default=100, help="epochs per network (default: 100)"
+    )
+    p.add_argument("--seed", type=nonnegative_int, default=0, help="seed of the first network")
     p.add_argument("--out", required=True, help="run folder of the ensemble")
+    add_overwrite(p, "the files of a non-empty --out folder")
     p.set_defaults(func=cmd_ensemble)
 
 
@@ -291,7 +372,9 @@ def cmd_ensemble(args: argparse.Namespace) -> int:
     """``limetime ensemble``."""
     from agents.imitation import fit_ensemble
 
-    run_dir = fit_ensemble(args.source, args.out, args.members, args.epochs, args.seed)
+    run_dir = fit_ensemble(
+        args.source, args.out, args.members, args.epochs, args.seed, overwrite=args.overwrite
+    )
     print(f"ensemble written to {run_dir}")
     return 0
 
@@ -301,6 +384,7 @@ def cmd_imitate(args: argparse.Namespace) -> int:
     from agents.hyperparams import parse_overrides
     from agents.pipeline import ImitationArgs, imitate
 
+    output_dir(args.out, option="--out", overwrite=args.overwrite)
     run_dir = imitate(
         ImitationArgs(
             algo=args.algo,
@@ -318,6 +402,7 @@ def cmd_imitate(args: argparse.Namespace) -> int:
             seed=args.seed,
             hyperparams=parse_overrides(args.hyperparams),
             out=args.out,
+            overwrite=args.overwrite,
         )
     )
     print(f"clone written to {run_dir}")
@@ -329,26 +414,38 @@ def _register_demos(sub: Any) -> None:
     p = sub.add_parser("demos", help="record closed-loop expert demonstrations (npz / Minari)")
     p.add_argument("--route", default="thesis-1")
     _env_options(p)
-    p.add_argument("--episodes", type=int, default=10)
+    p.add_argument("--episodes", type=positive_int, default=10)
     p.add_argument("--random-starts", action="store_true")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=nonnegative_int, default=0)
     p.add_argument("--out", help="write the pairs to this .npz file")
     p.add_argument(
         "--minari",
         metavar="DATASET_ID",
         help="also export a Minari dataset, e.g. limetime/thesis-1/expert-v0",
     )
+    add_overwrite(p, "an existing --out file or --minari dataset")
     p.set_defaults(func=cmd_demos)
 
 
 def cmd_demos(args: argparse.Namespace) -> int:
     """``limetime demos``."""
-    from agents.demonstrations import collect_demonstrations, export_minari
+    from agents.demonstrations import (
+        check_minari_target,
+        collect_demonstrations,
+        export_minari,
+    )
     from agents.drivers import PlanOnceExpert
-    from agents.envs import EnvConfig
     from agents.pipeline import expert_start_sampler
 
-    config = EnvConfig(args.route, args.vehicle, _map(args.map), _env_kwargs(args.env_kwarg))
+    if args.out is not None:
+        if Path(args.out).suffix != ".npz":
+            raise UsageError(f"--out {args.out}: the file name must end in .npz")
+        output_file(args.out, option="--out", overwrite=args.overwrite)
+    if args.minari:
+        if args.env_kwarg:
+            raise UsageError("--minari records the environment's defaults; drop --env-kwarg")
+        check_minari_target(args.minari, args.overwrite)
+    config = _env_config(args, args.route)
     expert = PlanOnceExpert(config.vehicle_obj(), config.map_obj())
     starts = expert_start_sampler(config) if args.random_starts else None
     demos = collect_demonstrations(expert, config, args.episodes, args.seed, starts)
@@ -365,6 +462,7 @@ def cmd_demos(args: argparse.Namespace) -> int:
             args.vehicle,
             _map(args.map),
             args.seed,
+            overwrite=args.overwrite,
         )
         print(f"Minari dataset {args.minari} at {path}")
     return 0
@@ -372,8 +470,8 @@ def cmd_demos(args: argparse.Namespace) -> int:
 
 # ---------------------------------------------------------------------------- results
 def _register_results(sub: Any) -> None:
-    p = sub.add_parser("results", help="reproduce the agents' headline results (issue 6)")
-    from agents.results import add_arguments
+    p = sub.add_parser("results", help="reproduce the agents' headline results")
+    from agents.results_args import add_arguments
 
     add_arguments(p)
     p.set_defaults(func=cmd_results)
@@ -386,5 +484,5 @@ def cmd_results(args: argparse.Namespace) -> int:
     return run_from_args(args)
 
 
-def _fmt(x: float | None, unit: str = "") -> str:
-    return "n/a" if x is None else f"{x:.2f}{unit}"
+def _fmt(x: float | None, unit: str = "", digits: int = 2) -> str:
+    return "n/a" if x is None else f"{x:.{digits}f}{unit}"

@@ -27,6 +27,7 @@ from agents.drivers import Driver, current_route
 from agents.envs import EnvConfig
 from agents.features import ObservationFeatures
 from agents.wrappers import base_action
+from limetime_env.cliutil import UsageError, atomic_path
 from limetime_env.route import Route
 
 
@@ -76,15 +77,18 @@ class Demonstrations:
             np.zeros(0),
         )
 
-    def save(self, path: str | Path) -> None:
-        """Write an ``.npz`` file."""
-        np.savez_compressed(
-            path,
-            observations=self.observations,
-            actions=self.actions,
-            episode=self.episode,
-            base=self.base,
-        )
+    def save(self, path: str | Path) -> Path:
+        """Write an ``.npz`` file at exactly ``path``, atomically (a temporary name in the
+        same folder, renamed when complete); returns ``path``."""
+        with atomic_path(path) as tmp, tmp.open("wb") as fh:
+            np.savez_compressed(
+                fh,
+                observations=self.observations,
+                actions=self.actions,
+                episode=self.episode,
+                base=self.base,
+            )
+        return Path(path)
 
     @classmethod
     def load(cls, path: str | Path) -> Demonstrations:
@@ -284,6 +288,28 @@ def minari_available() -> bool:
     return importlib.util.find_spec("minari") is not None
 
 
+def check_minari_target(dataset_id: str, overwrite: bool = False) -> Path:
+    """Check, before any work, that ``minari`` is installed and that the dataset
+    ``dataset_id`` does not exist yet (unless ``overwrite``); returns its folder.
+
+    Raises:
+        UsageError: Minari missing, or the dataset exists.
+    """
+    if not minari_available():
+        raise UsageError(
+            f"--minari {dataset_id}: minari is not installed; pip install 'limetime[datasets]'"
+        )
+    from minari.storage import get_dataset_path
+
+    path = Path(get_dataset_path(dataset_id))
+    if path.exists() and not overwrite:
+        raise UsageError(
+            f"--minari {dataset_id}: the dataset exists at {path}; pass --overwrite to replace "
+            "it or choose another id"
+        )
+    return path
+
+
 def export_minari(
     labeller: Driver,
     dataset_id: str,
@@ -292,6 +318,7 @@ def export_minari(
     vehicle: str = "thesis",
     efficiency_map: str | None = "thesis-table9",
     seed: int = 0,
+    overwrite: bool = False,
 ) -> Path:
     """Record ``n_episodes`` expert episodes as the Minari dataset ``dataset_id``.
 
@@ -301,11 +328,15 @@ def export_minari(
     Episodes are written as Minari ``EpisodeBuffer`` s directly (``minari[create]``'s jax is
     not needed).
 
+    An existing dataset of that id is replaced only with ``overwrite`` (after the episodes
+    are recorded).
+
     Returns:
         The dataset's folder (under ``MINARI_DATASETS_PATH`` when set).
 
     Raises:
         ModuleNotFoundError: ``minari`` is not installed (``pip install limetime[datasets]``).
+        UsageError: The dataset exists and ``overwrite`` is false.
     """
     if not minari_available():
         raise ModuleNotFoundError(
@@ -317,6 +348,7 @@ def export_minari(
 
     import limetime_env.envs  # noqa: F401
 
+    exists = check_minari_target(dataset_id, overwrite).exists()
     env = gym.make("LiMETIME-v0", route=route, vehicle=vehicle, efficiency_map=efficiency_map)
     buffers = []
     for ep in range(n_episodes):
@@ -347,6 +379,8 @@ def export_minari(
                 infos={k: np.array([i[k] for i in infos]) for k in MINARI_INFO_KEYS},
             )
         )
+    if exists:
+        minari.delete_dataset(dataset_id)
     with warnings.catch_warnings():  # no code permalink or e-mail to give
         warnings.filterwarnings("ignore", message=".*(code_permalink|author_email).*")
         _create(

@@ -27,6 +27,7 @@ for expensive environments (e.g. TTOBench vehicles without a closed form).
 
 from __future__ import annotations
 
+import inspect
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -37,6 +38,7 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 
 from agents.hyperparams import ENV_ID
+from limetime_env.cliutil import UsageError, show
 from limetime_env.efficiency_map import EfficiencyMap
 from limetime_env.route import Route, resolve_route
 from limetime_env.vehicle import Vehicle
@@ -111,6 +113,33 @@ class EnvConfig:
             env.action_space.seed(seed)
         return env
 
+    def check(self, option: str = "--env-kwarg") -> None:
+        """Resolve the vehicle, map and route (or the random sampler) and build the
+        environment once, so that a bad name or ``env_kwargs`` entry fails here, before any
+        work, with a message that names it.
+
+        Raises:
+            UsageError: Unknown ``env_kwargs`` key, unparsable ``random:<seed>``, or a value
+                the environment refuses (named by ``option``).
+            ValueError: Unknown route, vehicle or map (their own messages).
+        """
+        check_env_kwargs(self.env_kwargs, option)
+        if self.is_random:
+            _, _, text = self.route.partition(":")
+            if text and not text.isdigit():
+                raise UsageError(
+                    f"route {self.route!r}: the seed of random:<seed> must be an integer >= 0"
+                )
+        route = None if self.is_random else self.route_obj()
+        self.vehicle_obj()
+        self.map_obj()
+        try:
+            env = self.make(route=route)
+        except (TypeError, ValueError) as err:
+            given = ", ".join(f"{k}={show(v)}" for k, v in self.env_kwargs.items())
+            raise UsageError(f"{option} {given or '(none)'}: {err}") from None
+        env.close()
+
     def to_dict(self) -> dict[str, Any]:
         """JSON/YAML-ready."""
         return {
@@ -119,6 +148,38 @@ class EnvConfig:
             "efficiency_map": self.efficiency_map,
             "env_kwargs": dict(self.env_kwargs),
         }
+
+
+_SET_BY_CONFIG = ("route", "vehicle", "efficiency_map")
+"""``gym.make`` arguments an :class:`EnvConfig` sets from its own fields."""
+
+
+def env_kwarg_names() -> list[str]:
+    """The ``gym.make("LiMETIME-v0", ...)`` arguments ``env_kwargs`` may set (the
+    environment's constructor arguments less those :class:`EnvConfig` sets itself)."""
+    from limetime_env.envs.limetime_env import LiMETIMEEnv
+
+    names = inspect.signature(LiMETIMEEnv.__init__).parameters
+    return sorted(n for n in names if n not in ("self", *_SET_BY_CONFIG))
+
+
+def check_env_kwargs(kwargs: dict[str, Any], option: str = "--env-kwarg") -> None:
+    """Refuse ``env_kwargs`` keys the environment does not take.
+
+    Raises:
+        UsageError: Naming the key and the valid ones.
+    """
+    valid = env_kwarg_names()
+    for key in kwargs:
+        if key in _SET_BY_CONFIG:
+            raise UsageError(
+                f"{option} {key}: set by its own option (--route, --vehicle, --map), "
+                "not as an environment argument"
+            )
+        if key not in valid:
+            raise UsageError(
+                f"{option} {key}: unknown LiMETIME-v0 argument; valid: {', '.join(valid)}"
+            )
 
 
 class RouteMixture:

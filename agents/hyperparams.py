@@ -34,11 +34,19 @@ env_kwargs     extra ``gym.make`` arguments of the *training* environments only,
 
 Value conventions: a learning rate or clip range ``lin_<x>`` is a linear schedule from ``x`` to
 0; ``policy_kwargs.activation_fn`` is a name (``tanh``, ``relu``, ``elu``, ``leaky_relu``).
+
+Validation, before anything is built: :func:`check_overrides` refuses ``--hyperparams`` keys the
+algorithm does not take (its SB3 constructor arguments, the keys above, and for nested keys the
+policy's, ``VecNormalize``'s or the environment's arguments), :func:`check_hyperparams` values
+that cannot work (``n_steps=-1``, ``learning_rate=abc``, ``gamma=2``, …).
 """
 
 from __future__ import annotations
 
 import copy
+import inspect
+import math
+from collections.abc import Callable
 from importlib import resources
 from typing import Any
 
@@ -49,6 +57,8 @@ from stable_baselines3 import A2C, DDPG, PPO, SAC, TD3
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
 from torch import nn
+
+from limetime_env.cliutil import UsageError, show
 
 ENV_ID = "LiMETIME-v0"
 """The environment id the hyperparameter files are keyed by."""
@@ -127,14 +137,24 @@ def parse_overrides(items: list[str] | None) -> dict[str, Any]:
     """``["n_steps=32", "policy_kwargs.net_arch=[8]"]`` → ``{key: YAML value}``.
 
     Raises:
-        ValueError: An item without ``=``.
+        UsageError: An item without ``=`` or a key, or a value that is not YAML.
     """
     out: dict[str, Any] = {}
     for item in items or []:
         key, sep, text = item.partition("=")
-        if not sep or not key:
-            raise ValueError(f"hyperparameter override {item!r} must read KEY=VALUE")
-        out[key.strip()] = yaml.safe_load(text)
+        if not sep or not key.strip():
+            raise UsageError(
+                f"--hyperparams {item!r} must read KEY=VALUE, e.g. n_steps=32 or "
+                "policy_kwargs.net_arch=[8]"
+            )
+        try:
+            out[key.strip()] = yaml.safe_load(text)
+        except yaml.YAMLError as err:
+            problem = getattr(err, "problem", None) or type(err).__name__
+            raise UsageError(
+                f"--hyperparams {item!r}: the value {text!r} is not YAML ({problem}); "
+                "e.g. 32, 3.0e-4, lin_1.0e-3, [64, 64] or {norm_reward: true}"
+            ) from None
     return out
 
 
@@ -204,3 +224,282 @@ def _set_dotted(params: dict[str, Any], key: str, value: Any) -> None:
 def _check_algo(algo: str) -> None:
     if algo not in ALGOS:
         raise ValueError(f"unknown algorithm {algo!r}; valid: {', '.join(sorted(ALGOS))}")
+
+
+# ----------------------------------------------------------------------------- validation
+_NOT_HYPERPARAMS = frozenset(
+    {"self", "env", "seed", "verbose", "tensorboard_log", "_init_setup_model", "action_noise"}
+)
+"""Constructor arguments :mod:`agents` sets itself (``action_noise``: use ``noise_type``)."""
+
+_NESTED_KEYS: dict[str, tuple[str, ...]] = {
+    "incremental_action": ("scale", "deadzone"),
+}
+"""Own keys whose value is a mapping with these keys."""
+
+
+def valid_keys(algo: str) -> list[str]:
+    """The top-level hyperparameter keys of ``algo``: its SB3 constructor arguments (less
+    those :mod:`agents` sets itself) and the keys of the module docstring's table."""
+    _check_algo(algo)
+    names = inspect.signature(ALGOS[algo].__init__).parameters
+    return sorted({*(n for n in names if n not in _NOT_HYPERPARAMS), *_OWN_KEYS})
+
+
+def policy_keys(algo: str, policy: str = "MlpPolicy") -> list[str]:
+    """The ``policy_kwargs`` keys of ``algo``'s ``policy`` (its constructor arguments)."""
+    cls = ALGOS[algo].policy_aliases.get(policy)
+    if cls is None:
+        return []
+    skip = {"self", "observation_space", "action_space", "lr_schedule"}
+    return sorted(n for n in inspect.signature(cls.__init__).parameters if n not in skip)
+
+
+def _normalize_keys() -> list[str]:
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    return sorted(
+        n for n in inspect.signature(VecNormalize.__init__).parameters if n not in ("self", "venv")
+    )
+
+
+def _sub_keys(algo: str, key: str, policy: str = "MlpPolicy") -> list[str] | None:
+    """The keys allowed inside the mapping ``key`` (``None``: not checked)."""
+    if key == "policy_kwargs":
+        return policy_keys(algo, policy)
+    if key == "normalize":
+        return _normalize_keys()
+    if key == "env_kwargs":
+        from agents.envs import env_kwarg_names
+
+        return env_kwarg_names()
+    return list(_NESTED_KEYS[key]) if key in _NESTED_KEYS else None
+
+
+def check_overrides(algo: str, overrides: dict[str, Any]) -> None:
+    """Refuse ``--hyperparams`` keys that ``algo`` does not know.
+
+    Raises:
+        UsageError: Naming the key and listing the valid ones.
+    """
+    top = valid_keys(algo)
+    for key in overrides:
+        first, _, rest = key.partition(".")
+        if first not in top:
+            raise UsageError(
+                f"--hyperparams {key}: unknown key for {algo}; valid: {', '.join(top)} "
+                "(nested: policy_kwargs.<key>, normalize.<key>, env_kwargs.<key>)"
+            )
+        sub = _sub_keys(algo, first)
+        second = rest.partition(".")[0]
+        if rest and sub is None:
+            raise UsageError(f"--hyperparams {key}: {first} takes no nested keys")
+        if rest and second not in sub:
+            raise UsageError(
+                f"--hyperparams {key}: unknown {first} key {second!r} for {algo}; "
+                f"valid: {', '.join(sub)}"
+            )
+
+
+def _numeric(x: Any) -> Any:
+    """``x``, or the float a string spells (PyYAML reads ``1.0e6`` and ``3.0e-4`` as strings;
+    the constructors' conversions accept them)."""
+    if isinstance(x, str):
+        try:
+            return float(x)
+        except ValueError:
+            return x
+    return x
+
+
+def _is_int(x: Any) -> bool:
+    x = _numeric(x)
+    if isinstance(x, bool):
+        return False
+    if isinstance(x, int | np.integer):
+        return True
+    return isinstance(x, float) and math.isfinite(x) and x == int(x)
+
+
+def _is_number(x: Any) -> bool:
+    x = _numeric(x)
+    return not isinstance(x, bool) and isinstance(x, int | float | np.number) and math.isfinite(x)
+
+
+def _integer(test: Callable[[float], bool]) -> Callable[[Any], bool]:
+    return lambda x: _is_int(x) and test(_numeric(x))
+
+
+def _number(test: Callable[[float], bool]) -> Callable[[Any], bool]:
+    return lambda x: _is_number(x) and test(_numeric(x))
+
+
+def _schedule_ok(x: Any) -> bool:
+    if isinstance(x, str) and x.startswith("lin_"):
+        x = x.removeprefix("lin_")
+    return _number(lambda v: v > 0)(x)
+
+
+def _rate_ok(x: Any) -> bool:
+    """A learning rate: a schedule, or 0 (a frozen policy)."""
+    return _schedule_ok(x) or _number(lambda v: v == 0)(x)
+
+
+def _ent_coef_ok(x: Any) -> bool:
+    if isinstance(x, str) and (x == "auto" or x.startswith("auto_")):
+        return x == "auto" or _schedule_ok(x.removeprefix("auto_"))
+    return _number(lambda v: v >= 0)(x)
+
+
+def _train_freq_ok(x: Any) -> bool:
+    if isinstance(x, list | tuple):
+        return len(x) == 2 and _integer(lambda v: v > 0)(x[0]) and x[1] in ("step", "episode")
+    return _integer(lambda v: v > 0)(x)
+
+
+def _net_arch_ok(x: Any) -> bool:
+    if isinstance(x, dict):
+        return all(_net_arch_ok(v) for v in x.values())
+    return isinstance(x, list) and all(_integer(lambda v: v > 0)(n) for n in x)
+
+
+def _rule(names: tuple[str, ...], test: Callable[[Any], bool], what: str) -> dict[str, Any]:
+    return dict.fromkeys(names, (test, what))
+
+
+_CHECKS: dict[str, tuple[Callable[[Any], bool], str]] = {
+    **_rule(
+        (
+            "n_steps",
+            "batch_size",
+            "n_epochs",
+            "buffer_size",
+            "n_envs",
+            "n_timesteps",
+            "target_update_interval",
+            "policy_delay",
+            "n_quantiles",
+            "n_critics",
+        ),
+        _integer(lambda v: v > 0),
+        "a positive integer",
+    ),
+    **_rule(
+        ("learning_starts", "top_quantiles_to_drop_per_net", "stats_window_size"),
+        _integer(lambda v: v >= 0),
+        "an integer >= 0",
+    ),
+    **_rule(
+        ("gradient_steps", "sde_sample_freq"),
+        _integer(lambda v: v > 0 or v == -1),
+        "a positive integer or -1",
+    ),
+    **_rule(
+        ("gamma", "gae_lambda", "tau", "approach_brake"),
+        _number(lambda v: 0 <= v <= 1),
+        "a number in [0, 1]",
+    ),
+    **_rule(
+        ("vf_coef", "noise_std", "target_policy_noise", "target_noise_clip", "hold_tolerance"),
+        _number(lambda v: v >= 0),
+        "a number >= 0",
+    ),
+    **_rule(
+        ("max_grad_norm", "rms_prop_eps", "scale"), _number(lambda v: v > 0), "a positive number"
+    ),
+    **_rule(
+        ("target_kl",),
+        lambda x: x is None or _number(lambda v: v > 0)(x),
+        "a positive number or null",
+    ),
+    **_rule(
+        (
+            "normalize_advantage",
+            "use_sde",
+            "use_rms_prop",
+            "optimize_memory_usage",
+            "time_pressure",
+            "route_preview",
+            "use_sde_at_warmup",
+            "ortho_init",
+            "share_features_extractor",
+            "squash_output",
+            "full_std",
+            "use_expln",
+        ),
+        lambda x: isinstance(x, bool),
+        "true or false",
+    ),
+    "learning_rate": (_rate_ok, "a number >= 0 or 'lin_<positive number>'"),
+    "clip_range": (_schedule_ok, "a positive number or 'lin_<positive number>'"),
+    "clip_range_vf": (
+        lambda x: x is None or _schedule_ok(x),
+        "null, a positive number or 'lin_<positive number>'",
+    ),
+    "ent_coef": (_ent_coef_ok, "a number >= 0 (SAC/TQC also 'auto' or 'auto_<number>')"),
+    "train_freq": (_train_freq_ok, "a positive integer or [n, step|episode]"),
+    "noise_type": (
+        lambda x: x in (None, "normal", "ornstein-uhlenbeck"),
+        "normal, ornstein-uhlenbeck or null",
+    ),
+    "net_arch": (_net_arch_ok, "a list of positive layer sizes, e.g. [64, 64]"),
+    "activation_fn": (lambda x: x in ACTIVATIONS, f"one of {', '.join(ACTIVATIONS)}"),
+    "log_std_init": (_is_number, "a finite number"),
+    "deadzone": (_number(lambda v: 0 <= v < 1), "a number in [0, 1)"),
+}
+"""Hyperparameter (and ``policy_kwargs``/``incremental_action`` entry) → (test, what is
+valid). Keys not listed are left to the algorithm's constructor."""
+
+_MAPPINGS = ("policy_kwargs", "normalize", "env_kwargs", "incremental_action")
+
+
+def check_hyperparams(algo: str, params: dict[str, Any]) -> None:
+    """Refuse resolved hyperparameters whose keys ``algo`` does not know or whose values
+    cannot work (``n_steps=-1``, ``learning_rate=abc``, …), before anything is built.
+
+    Raises:
+        UsageError: Naming the key, the value and what is valid.
+    """
+    top = set(valid_keys(algo))
+    policy = params.get("policy", "MlpPolicy")
+    if policy not in ALGOS[algo].policy_aliases:
+        raise UsageError(
+            f"hyperparameter policy {show(policy)} is not one of "
+            f"{', '.join(ALGOS[algo].policy_aliases)} for {algo}"
+        )
+    for key, value in params.items():
+        if key not in top:
+            raise UsageError(
+                f"hyperparameter {key}: unknown key for {algo}; valid: {', '.join(sorted(top))}"
+            )
+        if key in _MAPPINGS:
+            _check_mapping(algo, key, value, policy)
+        else:
+            _check_value(key, value)
+
+
+def _check_mapping(algo: str, key: str, value: Any, policy: str) -> None:
+    if value is None or value is False:
+        return
+    if key == "incremental_action" and _is_number(value):
+        _check_value("incremental_action.scale", value, "scale")
+        return
+    if not isinstance(value, dict):
+        raise UsageError(
+            f"hyperparameter {key} must be a mapping {{key: value}}, got {show(value)}"
+        )
+    allowed = _sub_keys(algo, key, policy) or []
+    for sub, item in value.items():
+        if sub not in allowed:
+            raise UsageError(
+                f"hyperparameter {key}.{sub}: unknown {key} key for {algo}; "
+                f"valid: {', '.join(allowed)}"
+            )
+        if key in ("policy_kwargs", "incremental_action"):
+            _check_value(f"{key}.{sub}", item, sub)
+
+
+def _check_value(name: str, value: Any, short: str | None = None) -> None:
+    test, what = _CHECKS.get(short or name, (None, ""))
+    if test is not None and not test(value):
+        raise UsageError(f"hyperparameter {name} must be {what}, got {show(value)}")

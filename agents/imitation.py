@@ -24,6 +24,7 @@ from __future__ import annotations
 import json
 import time
 import warnings
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -32,13 +33,15 @@ import numpy as np
 import torch
 import yaml
 
+from agents.callbacks import save_model
 from agents.demonstrations import Demonstrations, collect_demonstrations, learner_states
 from agents.drivers import MEMBERS_DIR, Driver, SB3Driver
 from agents.envs import EnvConfig
 from agents.features import FeatureWrapper, ObservationFeatures
 from agents.hyperparams import ALGOS, ENV_ID, algo_kwargs, load_hyperparams
-from agents.train import TrainArgs
+from agents.train import TrainArgs, clear_run
 from agents.wrappers import ActionMap
+from limetime_env.cliutil import atomic_write_text, output_dir
 
 
 @dataclass(frozen=True)
@@ -229,6 +232,7 @@ def dagger(
     features: ObservationFeatures | None = None,
     hold_tolerance: float = 0.0,
     approach_brake: float = 0.0,
+    on_round: Callable[[Demonstrations, list[dict[str, Any]]], None] | None = None,
 ) -> tuple[Demonstrations, list[dict[str, Any]]]:
     """DAgger from initial demonstrations; ``model`` is trained in place.
 
@@ -245,6 +249,8 @@ def dagger(
         features: The learner's extra observation entries (:mod:`agents.features`).
         hold_tolerance: The learner's hold deadband (:class:`agents.drivers.SB3Driver`).
         approach_brake: The learner's station-approach controller (the same).
+        on_round: Called with the aggregated demonstrations and the history so far after
+            every finished round (round 0, the first fit, included), e.g. to save them.
 
     Returns:
         The aggregated demonstrations and one history row per round (pairs, action error).
@@ -254,6 +260,8 @@ def dagger(
     behaviour_cloning(model, demos, cfg.bc, mapping)
     history.append(_row(0, model, demos, mapping))
     log(f"dagger round 0: {len(demos)} pairs, action RMSE {history[-1]['action_rmse']:.4f}")
+    if on_round is not None:
+        on_round(demos, history)
     for it in range(1, cfg.iterations + 1):
         learner = SB3Driver(
             model,
@@ -302,6 +310,8 @@ def dagger(
             f"dagger round {it}: +{len(new)} pairs → {len(demos)}, "
             f"action RMSE {history[-1]['action_rmse']:.4f}"
         )
+        if on_round is not None:
+            on_round(demos, history)
     return demos, history
 
 
@@ -324,10 +334,11 @@ def save_clone(
     details: dict[str, Any],
     hyperparams: dict[str, Any] | None = None,
 ) -> Path:
-    """Write a cloned model as a run folder (``model.zip``, ``args.json``, ``imitation.json``)."""
+    """Write a cloned model as a run folder (``model.zip``, ``args.json``, ``imitation.json``),
+    each file atomically. The caller checks the folder first (``output_dir``)."""
     run_dir = Path(out)
     run_dir.mkdir(parents=True, exist_ok=True)
-    model.save(run_dir / "model.zip")
+    save_model(model, run_dir / "model.zip")
     args = {
         "algo": algo,
         "out": str(run_dir),
@@ -338,9 +349,10 @@ def save_clone(
         "env_kwargs": dict(config.env_kwargs),
         "timesteps": 0,
     }
-    (run_dir / "args.json").write_text(json.dumps(args, indent=1))
+    atomic_write_text(run_dir / "args.json", json.dumps(args, indent=1))
     params = load_hyperparams(algo, ENV_ID, hyperparams)
-    (run_dir / "config.yml").write_text(
+    atomic_write_text(
+        run_dir / "config.yml",
         yaml.safe_dump(
             {
                 "env_id": ENV_ID,
@@ -350,10 +362,11 @@ def save_clone(
                 "method": method,
             },
             sort_keys=False,
-        )
+        ),
     )
-    (run_dir / "imitation.json").write_text(
-        json.dumps({"method": method, **details}, indent=1, default=_jsonable)
+    atomic_write_text(
+        run_dir / "imitation.json",
+        json.dumps({"method": method, **details}, indent=1, default=_jsonable),
     )
     return run_dir
 
@@ -373,6 +386,7 @@ def fit_ensemble(
     epochs: int = 100,
     seed: int = 0,
     log: Any = print,
+    overwrite: bool = False,
 ) -> Path:
     """``members`` fresh networks fit on the aggregated demonstrations of the clone ``source``
     (a BC or DAgger run folder with ``demonstrations.npz``), written as one run folder whose
@@ -384,9 +398,11 @@ def fit_ensemble(
     energy and in the comfort term's force changes. ``model.zip`` is the first member (what
     ``limetime train --init-from`` fine-tunes); the others are ``members/<j>.zip``.
 
+    ``out`` must be absent or empty unless ``overwrite`` (checked before any fit).
+
     Raises:
-        ValueError: Fewer than 2 members or epochs < 1, or ``source`` is not a clone with
-            demonstrations.
+        ValueError: Fewer than 2 members or epochs < 1, ``source`` is not a clone with
+            demonstrations, or ``out`` holds files (without ``overwrite``).
     """
     if int(members) < 2:
         raise ValueError(f"an ensemble needs at least 2 members, got members={members!r}")
@@ -399,6 +415,7 @@ def fit_ensemble(
             f"{source} is not a clone run folder with demonstrations (needs args.json and "
             "demonstrations.npz, as `limetime imitate` writes)"
         )
+    output_dir(out, option="--out", overwrite=overwrite)
     run = TrainArgs.from_run(source)  # a clone's args.json is a run's (save_clone)
     config, hyperparams, algo = run.env_config, dict(run.hyperparams), run.algo
     params = load_hyperparams(algo, ENV_ID, hyperparams)
@@ -413,6 +430,9 @@ def fit_ensemble(
         models.append(model)
         errors.append(action_error(model, demos, mapping))
         log(f"ensemble member {j + 1}/{members}: action RMSE {errors[-1]:.4f}")
+    clear_run(out)  # an earlier run's files (with overwrite); the demonstrations are loaded
+    for j, model in enumerate(models[1:], start=1):  # members first: args.json marks a run
+        save_model(model, Path(out) / MEMBERS_DIR / f"{j}.zip")
     run_dir = save_clone(
         models[0],
         out,
@@ -430,7 +450,4 @@ def fit_ensemble(
         },
         hyperparams=hyperparams,
     )
-    (run_dir / MEMBERS_DIR).mkdir(exist_ok=True)
-    for j, model in enumerate(models[1:], start=1):
-        model.save(run_dir / MEMBERS_DIR / f"{j}.zip")
     return run_dir

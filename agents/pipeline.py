@@ -6,6 +6,11 @@ DAgger rounds restart the expert from states the learner visited (``labelling="t
 
 ``limetime imitate`` calls :func:`imitate`; ``limetime train --init-from DIR`` then fine-tunes
 the clone with PPO or SAC.
+
+:func:`imitate` checks its arguments and the run folder before any work and keeps each part
+as it finishes (``demonstrations.npz`` once collected, the clone after behaviour cloning and
+after every DAgger round, each file written atomically), so Ctrl-C loses at most the part in
+progress; ``imitation.json`` then says ``"finished": false`` and which parts are kept.
 """
 
 from __future__ import annotations
@@ -25,7 +30,7 @@ from agents.drivers import PlanOnceExpert, driver_options
 from agents.envs import EnvConfig
 from agents.evaluate import ExpertReferences
 from agents.features import ObservationFeatures
-from agents.hyperparams import ENV_ID, load_hyperparams
+from agents.hyperparams import ENV_ID, check_hyperparams, check_overrides, load_hyperparams
 from agents.imitation import (
     BCConfig,
     DaggerConfig,
@@ -35,13 +40,17 @@ from agents.imitation import (
     new_model,
     save_clone,
 )
+from agents.train import clear_run
 from agents.wrappers import ActionMap
+from limetime_env.cliutil import UsageError, atomic_write_text, output_dir, show
 from limetime_env.route import Route
 
 
 @dataclass(frozen=True)
 class ImitationArgs:
-    """Arguments of ``limetime imitate`` (stored in the clone's ``imitation.json``)."""
+    """Arguments of ``limetime imitate`` (stored in the clone's ``imitation.json``).
+
+    ``overwrite`` lets :func:`imitate` write into a non-empty ``out`` (files are replaced)."""
 
     out: str
     algo: str = "ppo"
@@ -66,11 +75,38 @@ class ImitationArgs:
     loss: str = "mse"
     seed: int = 0
     hyperparams: dict[str, Any] = field(default_factory=dict)
+    overwrite: bool = False
+
+    def __post_init__(self) -> None:
+        for name, least in _COUNTS.items():
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < least:
+                what = "a positive integer" if least else "an integer >= 0"
+                raise UsageError(f"{name} must be {what}, got {show(value)}")
+        margin = self.label_margin_s
+        if (
+            isinstance(margin, bool)
+            or not isinstance(margin, int | float)
+            or not 0 <= margin < np.inf
+        ):
+            raise UsageError(f"label_margin_s must be a number of seconds >= 0, got {show(margin)}")
 
     @property
     def env_config(self) -> EnvConfig:
         """The environment of the demonstrations."""
         return EnvConfig(self.route, self.vehicle, self.efficiency_map, dict(self.env_kwargs))
+
+
+_COUNTS = {  # field -> least value
+    "episodes": 1,
+    "dagger_rounds": 0,
+    "dagger_episodes": 1,
+    "epochs": 1,
+    "pretrain_episodes": 0,
+    "pretrain_rounds": 0,
+    "pretrain_epochs": 1,
+    "seed": 0,
+}
 
 
 def expert_start_sampler(
@@ -90,11 +126,92 @@ def expert_start_sampler(
 
 
 def imitate(args: ImitationArgs, log: Callable[[str], None] = print) -> Path:
-    """Demonstrations from the closed-loop expert, BC, optional DAgger; writes the clone."""
+    """Demonstrations from the closed-loop expert, BC, optional DAgger; writes the clone.
+
+    Raises:
+        UsageError: A non-empty ``out`` without ``overwrite``, or invalid hyperparameters,
+            route, vehicle, map or ``env_kwargs`` (checked before any work).
+        KeyboardInterrupt: After keeping the parts already finished (module docstring).
+    """
+    run_dir = output_dir(args.out, option="--out", overwrite=args.overwrite)
+    check_overrides(args.algo, args.hyperparams)
+    params = load_hyperparams(args.algo, ENV_ID, args.hyperparams)
+    check_hyperparams(args.algo, params)
+    config = args.env_config
+    config.check()
+    clear_run(run_dir)  # an earlier run's results (only with overwrite can there be any)
+    progress = _Progress(run_dir, args, log)
+    try:
+        return _imitate(args, params, progress, log)
+    except KeyboardInterrupt:
+        progress.interrupted()
+        raise
+
+
+class _Progress:
+    """The parts of an :func:`imitate` run finished so far, kept in its run folder."""
+
+    def __init__(self, run_dir: Path, args: ImitationArgs, log: Callable[[str], None]) -> None:
+        self.run_dir, self.args, self.log = run_dir, args, log
+        self.pairs: int | None = None  # pairs in demonstrations.npz
+        self.clone_part: str | None = None  # the part the saved clone finished
+        self.start = time.perf_counter()
+
+    def demonstrations(self, demos: Any) -> None:
+        """Keep the demonstrations (``demonstrations.npz``)."""
+        demos.save(self.run_dir / "demonstrations.npz")
+        self.pairs = len(demos)
+
+    def clone(self, model: Any, demos: Any, history: list[dict[str, Any]], part: str) -> None:
+        """Keep the clone as it stands after ``part``, and its demonstrations so far."""
+        demos.save(self.run_dir / "demonstrations.npz")
+        self.pairs, self.clone_part = len(demos), part
+        self.save(model, history, finished=False)
+
+    def save(self, model: Any, history: list[dict[str, Any]], finished: bool) -> Path:
+        """Write the clone's run folder (``save_clone``) with the history so far."""
+        args = self.args
+        run_dir = save_clone(
+            model,
+            self.run_dir,
+            args.algo,
+            args.env_config,
+            method="dagger" if args.dagger_rounds else "bc",
+            details={
+                "args": asdict(args),
+                "history": history,
+                "wall_s": round(time.perf_counter() - self.start, 2),
+                "finished": finished,
+            },
+            hyperparams=args.hyperparams,
+        )
+        atomic_write_text(run_dir / "command.txt", _command(args) + "\n")
+        return run_dir
+
+    def interrupted(self) -> None:
+        """Say what an interrupted run kept."""
+        if self.pairs is None:
+            self.log(
+                f"interrupted before the demonstrations were complete; {self.run_dir} is empty"
+            )
+            return
+        kept = f"demonstrations.npz ({self.pairs} pairs)"
+        if self.clone_part is not None:
+            kept += (
+                f" and the clone after {self.clone_part} (model.zip; imitation.json: unfinished)"
+            )
+        self.log(f"interrupted; {self.run_dir} keeps {kept}")
+
+
+def _imitate(
+    args: ImitationArgs,
+    params: dict[str, Any],
+    progress: _Progress,
+    log: Callable[[str], None],
+) -> Path:
     torch.set_num_threads(1)
     torch.manual_seed(args.seed)
     config = args.env_config
-    params = load_hyperparams(args.algo, ENV_ID, args.hyperparams)
     mapping = ActionMap.of(params.get("incremental_action"))
     features = ObservationFeatures.from_params(params)
     options = driver_options(params)
@@ -125,12 +242,19 @@ def imitate(args: ImitationArgs, log: Callable[[str], None] = print) -> Path:
         f"demonstrations: {len(demos)} pairs, {demos.n_episodes} episodes, "
         f"{time.perf_counter() - start:.1f} s"
     )
+    progress.demonstrations(demos)
     model = new_model(args.algo, config, args.hyperparams, seed=args.seed)
     bc = BCConfig(epochs=args.epochs, loss=args.loss, seed=args.seed)
     history: list[dict[str, Any]] = []
     if args.pretrain_episodes > 0:
         history.append(pretrain(model, args, mapping, features, log))
     if args.dagger_rounds > 0:
+
+        def keep_round(aggregated: Any, rounds: list[dict[str, Any]]) -> None:
+            done = rounds[-1]["round"]
+            part = "behaviour cloning (DAgger round 0)" if done == 0 else f"DAgger round {done}"
+            progress.clone(model, aggregated, history + rounds, part)
+
         cfg = DaggerConfig(
             iterations=args.dagger_rounds,
             episodes_per_iteration=args.dagger_episodes,
@@ -142,7 +266,18 @@ def imitate(args: ImitationArgs, log: Callable[[str], None] = print) -> Path:
             bc=bc,
         )
         demos, rounds = dagger(
-            model, expert, config, demos, cfg, starts, args.seed, log, mapping, features, **options
+            model,
+            expert,
+            config,
+            demos,
+            cfg,
+            starts,
+            args.seed,
+            log,
+            mapping,
+            features,
+            **options,
+            on_round=keep_round,
         )
         history += rounds
     else:
@@ -156,22 +291,8 @@ def imitate(args: ImitationArgs, log: Callable[[str], None] = print) -> Path:
             }
         )
         log(f"behaviour cloning: action RMSE {history[-1]['action_rmse']:.4f}")
-    run_dir = save_clone(
-        model,
-        args.out,
-        args.algo,
-        config,
-        method="dagger" if args.dagger_rounds else "bc",
-        details={
-            "args": asdict(args),
-            "history": history,
-            "wall_s": round(time.perf_counter() - start, 2),
-        },
-        hyperparams=args.hyperparams,
-    )
-    demos.save(run_dir / "demonstrations.npz")
-    (run_dir / "command.txt").write_text(_command(args) + "\n")
-    return run_dir
+    demos.save(progress.run_dir / "demonstrations.npz")
+    return progress.save(model, history, finished=True)
 
 
 def pretrain(

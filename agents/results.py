@@ -1,4 +1,4 @@
-"""The agents' headline results (issue 6), reproducible by one command::
+"""The agents' headline results, reproducible by one command::
 
     python -m agents.results --out results        # or: limetime results --out results
 
@@ -28,6 +28,11 @@ longest; the rl part stops after :data:`RL_MINUTES`):
   the DAgger network alone and the rule-based driver alongside. A finished DAgger stage in
   ``<out>/dagger-random`` with the same arguments is reused (:func:`finished_clone`).
 
+The run is resumable: a part writes its JSON only once finished, and ``--out`` on the
+folder of a results run keeps the parts finished there and runs the others
+(:mod:`agents.results_args`, which also holds the options; ``--overwrite`` runs finished parts
+again, ``--only`` runs the parts it names). Every file is written atomically.
+
 Every number is measured by :func:`agents.evaluate.evaluate_policy` in the environment, with
 the exact expert's replayed plan as yardstick (``gap_pct``). Nothing is tuned on the
 evaluation routes except where stated: the best-checkpoint choice of the ``rl`` and fine-tuning
@@ -37,24 +42,38 @@ interval lengths, grades and limits of the thesis routes (:class:`agents.envs.Ro
 and the random part's settings were reached over pilot runs evaluated on routes 2–6 (README).
 Learned drivers keep the stop, arrival and braking-curve guards of
 :class:`agents.drivers.SB3Driver`; rows marked "stop guard only" show them without the latter
-two.
+two. A row whose trips failed says so (``failed (stalled at 1757.9 m)``, ``n_failed``); its
+means count only the completed trips (:class:`agents.evaluate.Evaluation`).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from collections.abc import Callable
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from agents.envs import EnvConfig
-from agents.evaluate import Evaluation, ExpertReferences, evaluate_on_routes
+from agents.evaluate import ON_TIME_TOL_S, Evaluation, ExpertReferences, evaluate_on_routes
 from agents.report import comparison_table, speed_profile_figure
+from agents.results_args import PARTS, RUN_MARKER, add_arguments, check_out, part_record
+from limetime_env._validate import json_ready
+from limetime_env.cliutil import (
+    EXIT_INTERRUPTED,
+    EXIT_USAGE,
+    OneLineParser,
+    UsageError,
+    atomic_write_text,
+)
 from limetime_env.route import Route
+
+__all__ = ["PARTS", "add_arguments", "finished_clone", "report", "run_results"]
 
 RL_MINUTES = 14.0
 """Wall-time cap of the from-scratch RL run [min], evaluations and the expert reference solve
@@ -109,7 +128,6 @@ VALIDATION_SEED = 777
 are chosen: neither the thesis routes nor the held-out ones."""
 
 UNSEEN_ROUTES = ("thesis-2", "thesis-3", "thesis-4", "thesis-5", "thesis-6")
-PARTS = ("rl", "imitation", "random")
 
 
 def _budget(quick: bool) -> dict[str, Any]:
@@ -173,6 +191,7 @@ def part_rl(out: Path, quick: bool = False) -> dict[str, Any]:
         eval_freq=b["rl_eval"],
         max_minutes=b["rl_minutes"],
         progress=False,
+        overwrite=True,  # the part's own folder (check_out vetted --out)
     )
     start = time.perf_counter()
     run_dir = train(args)
@@ -231,6 +250,7 @@ def part_imitation(out: Path, quick: bool = False) -> dict[str, Any]:
             out=str(out / "dagger-thesis-1"),
             dagger_rounds=b["dagger_rounds"],
             dagger_episodes=b["dagger_episodes"],
+            overwrite=True,
             **common,
         )
     )
@@ -238,7 +258,7 @@ def part_imitation(out: Path, quick: bool = False) -> dict[str, Any]:
     keep: list[Evaluation] = []
     rows = [_evaluate(str(dg_dir), config, ["thesis-1"], refs, "bc+dagger", keep)]
     start = time.perf_counter()
-    bc_dir = imitate(ImitationArgs(out=str(out / "bc-thesis-1"), **common))
+    bc_dir = imitate(ImitationArgs(out=str(out / "bc-thesis-1"), overwrite=True, **common))
     walls["bc_wall_s"] = round(time.perf_counter() - start, 1)
     rows.append(_evaluate(str(bc_dir), config, ["thesis-1"], refs, "bc", keep))
     rows.append(
@@ -263,6 +283,7 @@ def part_imitation(out: Path, quick: bool = False) -> dict[str, Any]:
             eval_freq=10_000 if not quick else 500,
             max_minutes=b["finetune_minutes"],
             progress=False,
+            overwrite=True,
         )
     )
     walls["finetune_wall_s"] = round(time.perf_counter() - start, 1)
@@ -300,6 +321,7 @@ def part_random(out: Path, quick: bool = False) -> dict[str, Any]:
         round_minutes=b["random_round_minutes"],
         pretrain_episodes=b["pretrain_episodes"],
         pretrain_epochs=b["pretrain_epochs"],
+        overwrite=True,
     )
     run_dir = Path(args.out)
     reused = finished_clone(run_dir, args)
@@ -314,6 +336,7 @@ def part_random(out: Path, quick: bool = False) -> dict[str, Any]:
         out / "ensemble-random",
         members=b["ensemble_members"],
         epochs=b["ensemble_epochs"],
+        overwrite=True,
     )
     ens_wall = time.perf_counter() - ens_start
     config = EnvConfig("thesis-2", "thesis", THESIS_MAP)
@@ -357,14 +380,20 @@ def part_random(out: Path, quick: bool = False) -> dict[str, Any]:
 
 def finished_clone(run_dir: Path, args: Any) -> bool:
     """Whether ``run_dir`` holds a finished clone (model, demonstrations, ``imitation.json``)
-    made with exactly the arguments ``args`` (:class:`agents.pipeline.ImitationArgs`)."""
-    from dataclasses import asdict
-
+    made with exactly the arguments ``args`` (:class:`agents.pipeline.ImitationArgs`; its
+    ``overwrite`` is about the folder, not the clone, and is not compared)."""
     files = ("model.zip", "demonstrations.npz", "args.json", "imitation.json")
     if not all((run_dir / f).exists() for f in files):
         return False
-    recorded = json.loads((run_dir / "imitation.json").read_text()).get("args")
-    return recorded == json.loads(json.dumps(asdict(args), default=str))
+    try:
+        recorded = json.loads((run_dir / "imitation.json").read_text()).get("args")
+    except (OSError, ValueError, AttributeError):
+        return False
+    if not isinstance(recorded, dict):
+        return False
+    wanted = json.loads(json.dumps(asdict(args), default=str))
+    recorded = {k: v for k, v in recorded.items() if k != "overwrite"}
+    return recorded == {k: v for k, v in wanted.items() if k != "overwrite"}
 
 
 def held_out_routes(n: int) -> list[Route]:
@@ -463,20 +492,52 @@ _PART_FUNCS: dict[str, Callable[[Path, bool], dict[str, Any]]] = {
 }
 
 
-def run_results(out: Path, quick: bool = False, only: list[str] | None = None) -> str:
-    """Run the parts (all, or ``only``), then print and return the table of every part found."""
-    import torch
+def run_results(
+    out: Path,
+    quick: bool = False,
+    only: list[str] | None = None,
+    overwrite: bool = False,
+) -> str:
+    """Run the parts (all, or ``only``), then print and return the table of every part found.
 
-    torch.set_num_threads(1)
-    out.mkdir(parents=True, exist_ok=True)
-    for name in only or PARTS:
-        if name == "report":
-            continue
-        result = _PART_FUNCS[name](out, quick)
-        (out / f"{name}.json").write_text(json.dumps(result, indent=1, default=float))
+    ``out`` is checked first (:func:`agents.results_args.check_out`): a new or empty folder,
+    or one holding a results run, which is resumed — without ``only``, a part finished there
+    with the same budget is kept (``overwrite``: run again); a part named in ``only`` runs.
+
+    Raises:
+        UsageError: ``out`` cannot hold a results run (see ``check_out``), or a finished part
+            to keep was made with the other budget (``--quick`` or not).
+    """
+    out = Path(out)
+    to_run = [p for p in dict.fromkeys(only or PARTS) if p != "report"]
+    check_out(out, overwrite, report_only=not to_run)
+    if not only and not overwrite:
+        kept = {p: data for p in to_run if (data := part_record(out, p)) is not None}
+        for name, data in kept.items():
+            if bool(data.get("quick", False)) != quick:
+                made = "with --quick" if data.get("quick") else "without --quick"
+                raise UsageError(
+                    f"--out {out}: its finished part {name} was run {made}; pass --overwrite "
+                    "to run it again with this budget, --only to pick the parts to run, or "
+                    "choose another folder"
+                )
+        for name in kept:
+            print(f"{name}: finished in {out / f'{name}.json'}, kept (--overwrite runs it again)")
+        to_run = [p for p in to_run if p not in kept]
+    if to_run:
+        import torch
+
+        torch.set_num_threads(1)
+        out.mkdir(parents=True, exist_ok=True)
+        marker = {"quick": quick, "parts": list(PARTS), "command": "python -m agents.results"}
+        atomic_write_text(out / RUN_MARKER, json.dumps(marker, indent=1) + "\n")
+    for name in to_run:
+        result = {**_PART_FUNCS[name](out, quick), "quick": quick}
+        text = json.dumps(json_ready(result), indent=1, default=float, allow_nan=False)
+        atomic_write_text(out / f"{name}.json", text)
     text = report(out)
     print(text)
-    (out / "results.md").write_text(text + "\n")
+    atomic_write_text(out / "results.md", text + "\n")
     return text
 
 
@@ -489,53 +550,61 @@ def report(out: Path) -> str:
         "random": ("trained on random routes, thesis 2-6 unseen", 5.0),
     }
     for name in PARTS:
-        path = out / f"{name}.json"
-        if not path.exists():
+        data = part_record(out, name)
+        if data is None:
             continue
-        data = json.loads(path.read_text())
         extra = {k: v for k, v in data.items() if k not in ("rows", "part")}
         lines.append(f"== {name}: {targets[name][0]}  {json.dumps(extra)}")
         lines.append(comparison_table(data["rows"]))
-        head = data["rows"][0]
-        gap, on_time = head["gap_pct"], head["on_time_rate"]
-        ok = gap is not None and gap <= targets[name][1] and on_time >= 1.0
-        gap_text = "n/a (every trip failed)" if gap is None else f"{gap:+.2f} %"
-        lines.append(
-            f"-> {head['model']}: gap {gap_text} (target <= {targets[name][1]:g} %), "
-            f"on time {on_time:.0%}: {'MET' if ok else 'NOT MET'}"
-        )
+        lines.append(headline(data["rows"][0], targets[name][1]))
         lines.append("")
     return "\n".join(lines)
 
 
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """The options of ``python -m agents.results`` and ``limetime results``."""
-    parser.add_argument("--out", default="results", help="output folder (default: results)")
-    parser.add_argument("--quick", action="store_true", help="tiny budgets (a smoke run)")
-    parser.add_argument(
-        "--only",
-        action="append",
-        choices=(*PARTS, "report"),
-        help="run only these parts (repeatable); 'report' only prints the parts found in --out",
+def headline(row: dict[str, Any], target_pct: float) -> str:
+    """The verdict line of a part's first row against its gap target: met only when every
+    trip is on time and the mean gap (over the completed trips) is within the target."""
+    gap, on_time = row.get("gap_pct"), row.get("on_time_rate") or 0.0
+    ok = gap is not None and gap <= target_pct and on_time >= 1.0
+    episodes, failed = row.get("episodes"), row.get("n_failed")
+    if failed is None and row.get("failure_rate") is not None and episodes is not None:
+        failed = round(row["failure_rate"] * episodes)  # a row written before n_failed
+    if gap is None:
+        gap_text = "n/a (every trip failed)" if failed and failed == episodes else "n/a"
+    elif failed:
+        gap_text = f"{gap:+.2f} % over the {episodes - failed} completed trips"
+    else:
+        gap_text = f"{gap:+.2f} %"
+    tol = row.get("on_time_tolerance_s", ON_TIME_TOL_S)
+    text = (
+        f"-> {row['model']}: gap {gap_text} (target <= {target_pct:g} %), "
+        f"on time (<= T + {tol:g} s) {on_time:.0%}"
     )
-    parser.add_argument(
-        "--approach-sweep",
-        metavar="DIR",
-        help="instead: the learned driver DIR with its station-approach controller at shares "
-        "0, 0.25, 0.5, 1 on 24 validation random routes (how the random clone's share was "
-        "chosen)",
-    )
+    if failed:
+        text += f", {failed} of {episodes} failed"
+    verdict = row.get("verdict")
+    if verdict and verdict != "on time":
+        text += f" [{verdict}]"
+    return f"{text}: {'MET' if ok else 'NOT MET'}"
 
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m agents.results``."""
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="python -m agents.results",
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     add_arguments(parser)
-    return run_from_args(parser.parse_args(argv))
+    args = parser.parse_args(argv)
+    try:
+        return run_from_args(args)
+    except KeyboardInterrupt:
+        print(f"{parser.prog}: interrupted (finished parts are kept)", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except ValueError as err:  # UsageError and the library's validation errors
+        print(f"{parser.prog}: error: {' '.join(str(err).split())}", file=sys.stderr)
+        return EXIT_USAGE
 
 
 def run_from_args(args: argparse.Namespace) -> int:
@@ -543,7 +612,7 @@ def run_from_args(args: argparse.Namespace) -> int:
     if args.approach_sweep:
         print(approach_sweep(args.approach_sweep, list(SWEEP_SHARES)))
         return 0
-    run_results(Path(args.out), args.quick, args.only)
+    run_results(Path(args.out), args.quick, args.only, getattr(args, "overwrite", False))
     return 0
 
 

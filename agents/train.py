@@ -10,9 +10,15 @@ Run folder (``--out DIR``)::
       config.yml            resolved hyperparameters, environment, versions, n_envs, timesteps
       command.txt           the command line that reproduces the run
       evaluations.csv/json  evaluation history (timesteps, objective, gap, on-time rate, ...)
-      summary.json          final evaluation (the keys of :mod:`agents.evaluate`)
+      summary.json          final evaluation (the keys of :mod:`agents.evaluate`), or after
+                            Ctrl-C ``{"interrupted": true, "timesteps": …}`` beside the
+                            ``model.zip`` of the policy at that moment
       tensorboard/          TensorBoard event files (absent, and said so in config.yml,
                             when tensorboard is not importable)
+
+A run folder is never replaced unless asked (``overwrite``, ``--overwrite``): :func:`train`
+checks the folder and every argument (:func:`check_args`) before it builds anything, and
+writes each file atomically (a temporary name, then a rename).
 
 Torch runs with one thread (``torch.set_num_threads(1)``): the networks are tiny and the
 machine has 2 cores shared with the environment.
@@ -20,6 +26,7 @@ machine has 2 cores shared with the environment.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import importlib.util
 import json
@@ -35,12 +42,21 @@ from typing import Any
 import numpy as np
 import yaml
 
-from agents.drivers import SB3Driver, driver_options
-from agents.envs import EnvConfig, make_vec
+from agents.callbacks import save_model, save_vec_normalize
+from agents.drivers import MEMBERS_DIR, SB3Driver, driver_options
+from agents.envs import EnvConfig, check_env_kwargs, make_vec
 from agents.evaluate import Evaluation, ExpertReferences, evaluate_on_routes
 from agents.features import ObservationFeatures
-from agents.hyperparams import ALGOS, ENV_ID, algo_kwargs, load_hyperparams
+from agents.hyperparams import (
+    ALGOS,
+    ENV_ID,
+    algo_kwargs,
+    check_hyperparams,
+    check_overrides,
+    load_hyperparams,
+)
 from agents.wrappers import ActionMap
+from limetime_env.cliutil import UsageError, atomic_write_text, output_dir, show
 from limetime_env.route import Route
 
 DEFAULT_EVAL_FREQ = 20_000
@@ -71,6 +87,7 @@ class TrainArgs:
         progress: Show a progress bar.
         env_kwargs: Further ``gym.make`` arguments.
         expert_reference: Compare evaluations with the exact expert (``gap_pct``).
+        overwrite: Replace the run in a non-empty ``out`` (not stored in ``args.json``).
     """
 
     algo: str
@@ -91,12 +108,25 @@ class TrainArgs:
     progress: bool = True
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     expert_reference: bool = True
+    overwrite: bool = False
 
     def __post_init__(self) -> None:
         if self.algo not in ALGOS:
             raise ValueError(f"unknown algorithm {self.algo!r}; valid: {', '.join(sorted(ALGOS))}")
         if self.eval_routes is not None:
             object.__setattr__(self, "eval_routes", tuple(self.eval_routes))
+        for name, least, optional in _COUNTS:
+            value = getattr(self, name)
+            if value is None and optional:
+                continue
+            if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < least:
+                what = "a positive integer" if least else "an integer >= 0"
+                raise UsageError(f"{name} must be {what}, got {show(value)}")
+        minutes = self.max_minutes
+        if minutes is not None and not (isinstance(minutes, int | float) and 0 < minutes < np.inf):
+            raise UsageError(
+                f"max_minutes must be a positive number of minutes, got {show(minutes)}"
+            )
 
     @property
     def env_config(self) -> EnvConfig:
@@ -104,8 +134,10 @@ class TrainArgs:
         return EnvConfig(self.route, self.vehicle, self.efficiency_map, dict(self.env_kwargs))
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready (``args.json``)."""
+        """JSON-ready (``args.json``; without ``overwrite``, which is about the folder, not
+        the run)."""
         data = dataclasses.asdict(self)
+        del data["overwrite"]
         data["eval_routes"] = None if self.eval_routes is None else list(self.eval_routes)
         return data
 
@@ -116,6 +148,7 @@ class TrainArgs:
         if not path.exists():
             raise ValueError(f"{run_dir} is not a run folder: {path} is missing")
         data = json.loads(path.read_text())
+        data.pop("overwrite", None)
         data.update(changes)
         return cls(**data)
 
@@ -153,6 +186,115 @@ class TrainArgs:
         return shlex.join(parts)
 
 
+_COUNTS = (  # (field, least value, None allowed); a clone's args.json has timesteps 0
+    ("timesteps", 0, True),
+    ("seed", 0, False),
+    ("n_envs", 1, True),
+    ("eval_freq", 1, False),
+    ("eval_episodes", 1, False),
+)
+
+RUN_FILES = (
+    "model.zip",
+    "vecnormalize.pkl",
+    "best_model.zip",
+    "best_vecnormalize.pkl",
+    "summary.json",
+    "evaluations.csv",
+    "evaluations.json",
+    "imitation.json",
+    "demonstrations.npz",
+)
+"""The results a run folder can hold (a training run's, a clone's, an ensemble's, whose
+members are ``members/<j>.zip``): :func:`clear_run` removes them when a run replaces another
+(``overwrite``), so that nothing of the old run is taken for the new one (a stale
+``vecnormalize.pkl`` or ensemble member would change what ``evaluate`` loads)."""
+
+
+def clear_run(run_dir: str | Path) -> None:
+    """Remove :data:`RUN_FILES` and ensemble members from ``run_dir`` (other files stay)."""
+    run_dir = Path(run_dir)
+    for name in RUN_FILES:
+        (run_dir / name).unlink(missing_ok=True)
+    for member in (run_dir / MEMBERS_DIR).glob("*.zip"):
+        member.unlink()
+
+
+def check_out_folder(out: str | Path, overwrite: bool = False) -> Path:
+    """Refuse to train into a folder that holds anything, unless ``overwrite``; an
+    interrupted run gets the command that continues it.
+
+    Raises:
+        UsageError: Naming the folder, what it holds and what to do.
+    """
+    run_dir = Path(out)
+    if overwrite or not run_dir.is_dir() or not (run_dir / "args.json").exists():
+        return output_dir(run_dir, option="--out", overwrite=overwrite)
+    summary = _read_summary(run_dir)
+    if summary is not None and summary.get("interrupted"):
+        done, budget = summary.get("timesteps"), summary.get("n_timesteps")
+        left = (
+            f" --timesteps {budget - done}"
+            if isinstance(done, int) and isinstance(budget, int) and budget > done
+            else ""
+        )
+        raise UsageError(
+            f"--out {out} holds an interrupted run ({done} of {budget} steps); continue from its "
+            f"policy with `limetime train --from-run {out} --init-from {out}{left} --out "
+            f"{str(out).rstrip('/')}-resumed` (policy weights only: optimiser state, replay "
+            "buffer and step count start fresh) or pass --overwrite to replace it"
+        )
+    state = (
+        "already holds a run (args.json)"
+        if summary
+        else "already holds a run (args.json) that did not finish (no summary.json)"
+    )
+    raise UsageError(
+        f"--out {out} {state}; pass --overwrite to replace it or choose another folder"
+    )
+
+
+def _read_summary(run_dir: Path) -> dict[str, Any] | None:
+    try:
+        data = json.loads((run_dir / "summary.json").read_text())
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) else None
+
+
+def check_args(args: TrainArgs) -> None:
+    """Refuse arguments that cannot train, before anything is built or written: unknown
+    ``--hyperparams`` keys and impossible values, unknown routes, vehicle, map or
+    ``env_kwargs``, a missing ``init_from`` model.
+
+    Raises:
+        UsageError: (or the ``ValueError`` of a route, vehicle or map) naming what is wrong.
+    """
+    if args.timesteps is not None and args.timesteps < 1:
+        raise UsageError(f"timesteps must be a positive integer, got {show(args.timesteps)}")
+    check_overrides(args.algo, args.hyperparams)
+    params = resolved_config(args)
+    check_hyperparams(args.algo, params)
+    check_env_kwargs(args.env_kwargs)
+    config = args.env_config
+    config.check()
+    shaping = params.get("env_kwargs") or {}
+    if shaping:
+        check_env_kwargs(shaping, "hyperparameter env_kwargs")
+        EnvConfig(
+            config.route, config.vehicle, config.efficiency_map, {**config.env_kwargs, **shaping}
+        ).check("hyperparameter env_kwargs")
+    for route in args.eval_routes or ():
+        if not EnvConfig(route).is_random:
+            config.with_route(route).route_obj()
+    if args.init_from and not (Path(args.init_from) / "model.zip").exists():
+        raise UsageError(
+            f"--init-from {args.init_from}: {Path(args.init_from) / 'model.zip'} is missing"
+        )
+    if args.vec_env not in ("dummy", "subproc"):
+        raise UsageError(f"vec_env {args.vec_env!r} is not 'dummy' or 'subproc'")
+
+
 def resolved_config(args: TrainArgs) -> dict[str, Any]:
     """Hyperparameters after defaults, environment block and overrides, plus the run's
     effective ``n_envs`` and ``n_timesteps``."""
@@ -170,14 +312,20 @@ def build_model(args: TrainArgs, params: dict[str, Any], env: Any, tensorboard: 
     """The SB3 algorithm for ``params`` on ``env`` (weights from ``init_from`` if given)."""
     cls = ALGOS[args.algo]
     kwargs = algo_kwargs(args.algo, params, n_actions=int(env.action_space.shape[0]))
-    model = cls(
-        params.get("policy", "MlpPolicy"),
-        env,
-        seed=args.seed,
-        verbose=0,
-        tensorboard_log=tensorboard,
-        **kwargs,
-    )
+    try:
+        model = cls(
+            params.get("policy", "MlpPolicy"),
+            env,
+            seed=args.seed,
+            verbose=0,
+            tensorboard_log=tensorboard,
+            **kwargs,
+        )
+    except (AssertionError, TypeError, ValueError) as err:
+        raise UsageError(
+            f"the hyperparameters of this {args.algo} run are refused by {cls.__name__}: "
+            f"{err or type(err).__name__}"
+        ) from None
     if args.init_from:
         load_policy_weights(model, Path(args.init_from))
     return model
@@ -262,21 +410,30 @@ def tensorboard_available() -> bool:
 def train(args: TrainArgs, argv: list[str] | None = None) -> Path:
     """Train and write the run folder; returns its path.
 
+    The folder and the arguments are checked first (:func:`check_out_folder`,
+    :func:`check_args`); nothing is built or written before. On Ctrl-C (``KeyboardInterrupt``)
+    the run keeps what it has: ``model.zip`` of the current policy (and ``vecnormalize.pkl``),
+    ``summary.json`` with ``"interrupted": true`` and the steps done; then the interrupt is
+    raised again.
+
     Args:
         args: The run's arguments.
         argv: The command line as typed (recorded in ``command.txt`` next to the canonical one).
+
+    Raises:
+        UsageError: A folder that holds a run (without ``overwrite``) or invalid arguments.
+        KeyboardInterrupt: After keeping the interrupted run.
     """
     import torch
     from stable_baselines3.common.vec_env import VecNormalize
 
     from agents.callbacks import EvalHistory, ProgressBar
 
+    run_dir = check_out_folder(args.out, args.overwrite)
+    check_args(args)
     torch.set_num_threads(1)
-    run_dir = Path(args.out)
-    run_dir.mkdir(parents=True, exist_ok=True)
     params = resolved_config(args)
     tb = str(run_dir / "tensorboard") if tensorboard_available() else None
-    _write_metadata(run_dir, args, params, tb, argv)
 
     train_config = args.env_config
     if params.get("env_kwargs"):
@@ -294,9 +451,16 @@ def train(args: TrainArgs, argv: list[str] | None = None) -> Path:
         params.get("incremental_action"),
         ObservationFeatures.from_params(params),
     )
-    if params.get("normalize"):
-        env = VecNormalize(env, **params["normalize"])
-    model = build_model(args, params, env, tb)
+    try:
+        if params.get("normalize"):
+            env = VecNormalize(env, **params["normalize"])
+        model = build_model(args, params, env, tb)
+    except BaseException:
+        env.close()
+        raise
+    run_dir.mkdir(parents=True, exist_ok=True)
+    clear_run(run_dir)  # only with overwrite can it hold an earlier run (weights loaded already)
+    _write_metadata(run_dir, args, params, tb, argv)
 
     evaluate = make_evaluator(args)
     history = EvalHistory(
@@ -305,22 +469,58 @@ def train(args: TrainArgs, argv: list[str] | None = None) -> Path:
         run_dir,
         max_wall_s=None if args.max_minutes is None else 60.0 * args.max_minutes,
     )
-    callbacks = [history]
+    callbacks: list[Any] = [history]
     if args.progress:
         callbacks.append(ProgressBar(params["n_timesteps"], desc=f"{args.algo} {args.route}"))
     start = time.perf_counter()
-    model.learn(total_timesteps=params["n_timesteps"], callback=callbacks, tb_log_name="run")
-    wall = time.perf_counter() - start
-    model.save(run_dir / "model.zip")
-    if isinstance(env, VecNormalize):
-        env.save(str(run_dir / "vecnormalize.pkl"))
-    final = history.evaluate_now()
-    summary = evaluate(model).summary()
-    summary.update({"train_wall_s": round(wall, 2), "timesteps": int(model.num_timesteps)})
+    try:
+        model.learn(total_timesteps=params["n_timesteps"], callback=callbacks, tb_log_name="run")
+        wall = time.perf_counter() - start
+        save_model(model, run_dir / "model.zip")
+        if isinstance(env, VecNormalize):
+            save_vec_normalize(env, run_dir / "vecnormalize.pkl")
+        final = history.evaluate_now()
+        summary = evaluate(model).summary()
+    except KeyboardInterrupt:
+        for callback in callbacks[1:]:
+            callback.close()
+        _keep_interrupted(run_dir, model, env, params["n_timesteps"], time.perf_counter() - start)
+        raise
+    finally:
+        with contextlib.suppress(Exception):  # subprocess workers may be gone after Ctrl-C
+            env.close()
+    summary.update(
+        {
+            "train_wall_s": round(wall, 2),
+            "timesteps": int(model.num_timesteps),
+            "interrupted": False,
+        }
+    )
     summary["final_eval"] = final
-    (run_dir / "summary.json").write_text(json.dumps(summary, indent=1, default=float))
-    env.close()
+    atomic_write_text(run_dir / "summary.json", json.dumps(summary, indent=1, default=float))
     return run_dir
+
+
+def _keep_interrupted(run_dir: Path, model: Any, env: Any, budget: int, wall: float) -> None:
+    """Save the current policy and an ``interrupted`` summary of a run stopped by Ctrl-C."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    save_model(model, run_dir / "model.zip")
+    if isinstance(env, VecNormalize):
+        save_vec_normalize(env, run_dir / "vecnormalize.pkl")
+    done = int(model.num_timesteps)
+    summary = {
+        "interrupted": True,
+        "timesteps": done,
+        "n_timesteps": int(budget),
+        "train_wall_s": round(wall, 2),
+    }
+    atomic_write_text(run_dir / "summary.json", json.dumps(summary, indent=1))
+    print(
+        f"interrupted after {done} of {budget} steps; {run_dir / 'model.zip'} holds the policy "
+        "at that moment",
+        file=sys.stderr,
+    )
 
 
 def _write_metadata(
@@ -334,7 +534,7 @@ def _write_metadata(
     import stable_baselines3
     import torch
 
-    (run_dir / "args.json").write_text(json.dumps(args.to_dict(), indent=1))
+    atomic_write_text(run_dir / "args.json", json.dumps(args.to_dict(), indent=1))
     config = {
         "env_id": ENV_ID,
         "algo": args.algo,
@@ -351,8 +551,9 @@ def _write_metadata(
             "torch": str(torch.__version__),
         },
     }
-    (run_dir / "config.yml").write_text(yaml.safe_dump(config, sort_keys=False))
+    atomic_write_text(run_dir / "config.yml", yaml.safe_dump(config, sort_keys=False))
     typed = shlex.join(argv) if argv is not None else shlex.join(sys.argv)
-    (run_dir / "command.txt").write_text(
-        f"{args.command()}\n# as typed: {typed}\n# or: limetime train --from-run {run_dir}\n"
+    atomic_write_text(
+        run_dir / "command.txt",
+        f"{args.command()}\n# as typed: {typed}\n# or: limetime train --from-run {run_dir}\n",
     )

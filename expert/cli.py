@@ -2,14 +2,19 @@
 
 ``limetime solve --route R --formulation F [--map M] [--vehicle V] [--deadline equal|max]
 [--trip-time S] [--v0 V] [--v-end V] [--solver-time-limit S] [--json]`` solves one plan, replays
-it under the exact dynamics and prints a table, or with ``--json`` one JSON object. Its keys are
-stable (add new ones, never rename):
+it under the exact dynamics and prints a table, or with ``--json`` one JSON object (always valid
+JSON: a number that does not exist is ``null``, never NaN). ``--save``, ``--log-file`` and
+``--write-lp`` are checked before solving and never replace a file without ``--overwrite``.
+Its keys are stable (add new ones, never rename):
 
 =========================  ==================================================================
 key                        meaning
 =========================  ==================================================================
-``status``                 ``optimal`` (proven), ``time limit``, ``gap limit``, …
-``optimal``                true only for a proven optimum (gap ≤ 1e-4)
+``status``                 ``optimal`` (proven), ``time limit``, ``gap limit``, …; ``stalled``
+                           when the plan never arrives under the exact dynamics
+``optimal``                true only for a proven optimum (gap ≤ 1e-4) that arrives
+``solver_status``          the solver's status for its model (``status`` before the replay)
+``trip_status``            exact replay: ``on time``, ``late``, ``early`` or ``stalled``
 ``formulation``            formulation name
 ``route``, ``vehicle``     names; ``map`` the efficiency map name or null
 ``deadline``               ``equal`` or ``max``; ``trip_time_s`` the deadline [s]
@@ -22,8 +27,9 @@ key                        meaning
 ``solve_s``                HiGHS run time [s]; ``build_s`` model building time [s]
 ``predicted_arrival_s``    arrival the PWA time model predicts [s]
 ``exact_arrival_s``        arrival under the exact dynamics [s] (null after a stall)
-``exact_energy_MJ``        battery energy under the exact dynamics [MJ]
+``exact_energy_MJ``        battery energy under the exact dynamics [MJ] (null after a stall)
 ``on_time``                exact arrival meets the deadline; ``verdict`` the one-line account
+``arrival_tol_s``          on-time tolerance [s] (:data:`expert.validate.ARRIVAL_TOL`)
 ``mip_gap``                relative MIP gap (null if unknown)
 ``n_variables``            MILP columns; ``n_binaries`` binary columns; ``n_constraints`` rows
 ``forces_N``               force per interval [N]
@@ -39,7 +45,9 @@ key                        meaning
 the Table 9 map), validates every plan under the exact dynamics and writes ``DIR/report.md``
 with our Tables 11–13 beside the thesis's, the exact-time expert's table (``formulation exact``,
 without and with the map; ``--skip-exact`` to leave it out) against the thesis-model plans
-replayed exactly, plus ``DIR/route-<i>.png`` six-panel figures.
+replayed exactly, plus ``DIR/route-<i>.png`` six-panel figures. Each finished plan is kept in
+``DIR/plans/`` at once; rerunning into the folder of an interrupted run continues it
+(:func:`expert.report.reproduce`); any other non-empty folder needs ``--overwrite``.
 """
 
 from __future__ import annotations
@@ -47,11 +55,66 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
-import math
 import os
 import sys
+import tempfile
 from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
+
+from limetime_env.cliutil import (
+    EXIT_INTERRUPTED,
+    UsageError,
+    add_overwrite,
+    atomic_path,
+    nonnegative_float,
+    nonnegative_int,
+    output_file,
+    positive_float,
+    positive_int,
+    show,
+)
+
+MAX_SEED = 2**31 - 1
+"""Largest HiGHS ``random_seed``."""
+
+LP_SUFFIXES = (".lp", ".mps")
+"""File extensions ``--write-lp`` accepts (HiGHS chooses the format by the extension)."""
+
+
+def seed(text: str) -> int:
+    """Argument type of ``--seed``: an integer in ``[0, MAX_SEED]`` (HiGHS ``random_seed``)."""
+    value = nonnegative_int(text)
+    if value > MAX_SEED:
+        raise argparse.ArgumentTypeError(
+            f"must be an integer in [0, {MAX_SEED}] (HiGHS random_seed), got {text!r}"
+        )
+    return value
+
+
+def thesis_routes(text: str) -> list[int]:
+    """Argument type of ``reproduce --routes``: a comma list of thesis route numbers, each
+    once, in the order given (``"1,3"`` → ``[1, 3]``)."""
+    from limetime_env import thesis_data as td
+
+    valid = sorted(td.ROUTE_TABLE)
+    what = f"a comma-separated list of thesis routes {valid[0]}-{valid[-1]}, e.g. 1,2,3"
+    out: list[int] = []
+    for part in text.split(","):
+        part = part.strip()
+        if not part:
+            continue
+        try:
+            number = int(part)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be {what}, got {text!r}") from None
+        if number not in valid:
+            raise argparse.ArgumentTypeError(f"must be {what}, got route {number} in {text!r}")
+        if number not in out:
+            out.append(number)
+    if not out:
+        raise argparse.ArgumentTypeError(f"must be {what}, got {text!r}")
+    return out
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -75,12 +138,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--vehicle", default="thesis", help="vehicle preset (default: thesis)")
     p.add_argument("--deadline", default="equal", choices=DEADLINES)
-    p.add_argument("--trip-time", type=float, default=None, help="deadline [s] (default: route's)")
-    p.add_argument("--v0", type=float, default=None, help="start speed [m/s]")
-    p.add_argument("--v-end", type=float, default=None, help="end speed [m/s]")
+    p.add_argument(
+        "--trip-time", type=positive_float, default=None, help="deadline [s] (default: route's)"
+    )
+    p.add_argument("--v0", type=nonnegative_float, default=None, help="start speed [m/s]")
+    p.add_argument("--v-end", type=nonnegative_float, default=None, help="end speed [m/s]")
     p.add_argument(
         "--comfort",
-        type=float,
+        type=nonnegative_float,
         default=None,
         help="comfort weight λ [J/N] (default: the vehicle's convention, 500 for the thesis "
         "vehicle as in the thesis, 0 = energy only for other vehicles such as gpops-virm6 "
@@ -88,29 +153,45 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--pwa-regions",
-        type=int,
+        type=positive_int,
         default=None,
         help="fit PWA tables with this many regions (default: thesis Tables 7/8)",
     )
-    p.add_argument("--solver-time-limit", type=float, default=None, help="HiGHS limit [s]")
-    p.add_argument("--mip-gap", type=float, default=None, help="relative MIP gap (1e-4)")
-    p.add_argument("--threads", type=int, default=None)
-    p.add_argument("--seed", type=int, default=None, help="HiGHS random seed")
-    p.add_argument("--log-file", default=None, help="write the HiGHS log here")
-    p.add_argument("--save", default=None, help="write the plan as JSON to this path")
-    p.add_argument("--write-lp", default=None, help="write the MILP as an LP file to this path")
+    p.add_argument("--solver-time-limit", type=positive_float, default=None, help="HiGHS limit [s]")
+    p.add_argument(
+        "--mip-gap", type=nonnegative_float, default=None, help="relative MIP gap (1e-4)"
+    )
+    p.add_argument("--threads", type=positive_int, default=None, help="HiGHS threads")
+    p.add_argument("--seed", type=seed, default=None, help=f"HiGHS random seed (0-{MAX_SEED})")
+    p.add_argument("--log-file", default=None, help="write the HiGHS log to this file")
+    p.add_argument("--save", default=None, help="write the plan as JSON to this file")
+    p.add_argument(
+        "--write-lp",
+        default=None,
+        help="write the MILP to this file before solving (.lp or .mps: HiGHS's format by "
+        "extension)",
+    )
+    add_overwrite(p, "existing --save, --log-file and --write-lp files")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_solve)
 
     r = subparsers.add_parser(
         "reproduce",
         help="reproduce the thesis's case study: Tables 11-13, exact replay, figures",
+        description="Solve, validate and write up the thesis's case study. Finished plans are "
+        "kept in OUT/plans as they finish; rerunning into the folder of an interrupted run "
+        "continues it.",
     )
     r.add_argument("--out", required=True, help="output folder")
-    r.add_argument("--routes", default="1,2,3,4,5,6", help="thesis routes, comma separated")
+    r.add_argument(
+        "--routes",
+        type=thesis_routes,
+        default=[1, 2, 3, 4, 5, 6],
+        help="thesis routes 1-6, comma separated (default: all)",
+    )
     r.add_argument(
         "--time-limit",
-        type=float,
+        type=positive_float,
         default=60.0,
         help="HiGHS time limit per map solve [s] (default 60)",
     )
@@ -125,12 +206,40 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="do not solve the exact-time formulation (formulation exact, with and without map)",
     )
     r.add_argument("--no-figures", action="store_true")
+    add_overwrite(r, "the files of a --out folder that holds anything but an unfinished run")
     r.set_defaults(func=_reproduce)
+
+
+# ----------------------------------------------------------------------------- solve
+def _check_outputs(args: argparse.Namespace) -> dict[str, Path]:
+    """The output files of ``solve`` by option, checked before any work: folder exists and
+    is writable, not a folder, not an existing file unless ``--overwrite``, all different."""
+    given = {"--save": args.save, "--log-file": args.log_file, "--write-lp": args.write_lp}
+    paths = {
+        opt: output_file(path, option=opt, overwrite=args.overwrite)
+        for opt, path in given.items()
+        if path is not None
+    }
+    lp = paths.get("--write-lp")
+    if lp is not None and lp.suffix.lower() not in LP_SUFFIXES:
+        raise UsageError(
+            f"--write-lp {args.write_lp}: HiGHS chooses the format by the extension; use "
+            f"{' or '.join(LP_SUFFIXES)}, got {show(lp.suffix or '(none)')}"
+        )
+    seen: dict[Path, str] = {}
+    for opt, path in paths.items():
+        key = path.resolve()
+        if key in seen:
+            raise UsageError(f"{seen[key]} and {opt} name the same file {path}; give two names")
+        seen[key] = opt
+    return paths
 
 
 def _solve(args: argparse.Namespace) -> int:
     from expert import FORMULATIONS, solve, validate
+    from limetime_env._validate import json_ready
 
+    outputs = _check_outputs(args)
     emap = args.map
     if emap is None and FORMULATIONS[args.formulation].needs_map:
         emap = "thesis-table9"
@@ -146,29 +255,100 @@ def _solve(args: argparse.Namespace) -> int:
         "mip_rel_gap": args.mip_gap,
         "threads": args.threads,
         "random_seed": args.seed,
-        "log_file": args.log_file,
     }
     if args.comfort is not None:
         options["comfort"] = args.comfort
     options |= {k: v for k, v in solver.items() if v is not None}
-    if args.write_lp:
-        from expert import build
-
-        with _stdout_to_stderr(True):
-            built = build(args.route, args.vehicle, emap, formulation=args.formulation, **options)
-            built.model.to_highs().writeModel(str(args.write_lp))
-    with _stdout_to_stderr(args.json):  # HiGHS prints its banner on the C-level stdout
+    if "--write-lp" in outputs:
+        write_lp(outputs["--write-lp"], args.route, args.vehicle, emap, args.formulation, options)
+    with (
+        _stdout_to_stderr(args.json),  # HiGHS prints its banner on the C-level stdout
+        _staged_log(outputs.get("--log-file")) as log,
+    ):
+        if log is not None:
+            options["log_file"] = str(log)
         plan = solve(args.route, args.vehicle, emap, formulation=args.formulation, **options)
         check = validate(plan)
-    if args.save:
-        plan.save(args.save)
+    if "--save" in outputs:
+        with atomic_path(outputs["--save"]) as tmp:
+            plan.save(tmp)
     if args.json:
-        print(json.dumps(solve_json(plan, check), allow_nan=False))
+        print(json.dumps(json_ready(solve_json(plan, check)), allow_nan=False))
     else:
         print(plan.table())
         print()
         print(check.summary())
     return 0
+
+
+def write_lp(
+    path: Path,
+    route: str,
+    vehicle: str,
+    efficiency_map: str | None,
+    formulation: str,
+    options: dict[str, Any],
+) -> Path:
+    """Build ``formulation`` and write its MILP to ``path`` (format by extension), atomically.
+
+    Raises:
+        UsageError: The formulation builds no writable MILP, or HiGHS did not write the file.
+    """
+    import highspy
+
+    from expert import FORMULATIONS, build
+
+    with _stdout_to_stderr(True):
+        try:
+            built = build(route, vehicle, efficiency_map, formulation=formulation, **options)
+        except NotImplementedError:
+            built = None
+    to_highs = getattr(getattr(built, "model", None), "to_highs", None)
+    if to_highs is None:
+        raise UsageError(
+            f"--write-lp: formulation {formulation!r} does not build a MILP that can be written "
+            "as an LP file; leave out --write-lp or use literature, limetime or limetime-literal"
+        )
+    with _stdout_to_stderr(True), atomic_path(path) as tmp:  # HiGHS says "Writing the model …"
+        status = to_highs().writeModel(str(tmp))
+        if status == highspy.HighsStatus.kError or tmp.stat().st_size == 0:
+            name = str(status).rsplit(".", 1)[-1]
+            raise UsageError(f"--write-lp {path}: HiGHS did not write the model (status {name})")
+    if not path.is_file() or path.stat().st_size == 0:
+        raise UsageError(f"--write-lp {path}: no file was written")
+    if FORMULATIONS[formulation].solve is not None:
+        print(
+            f"limetime solve: note: --write-lp {path} holds the {formulation} model before its "
+            "own solve loop adds rows (e.g. cuts); the model finally solved has more",
+            file=sys.stderr,
+        )
+    return path
+
+
+@contextlib.contextmanager
+def _staged_log(path: Path | None) -> Iterator[Path | None]:
+    """A temporary file next to ``path`` for HiGHS to log into; moved to ``path`` when the
+    block ends, also when the solve fails (the log says why), unless nothing was logged or
+    the user interrupted it."""
+    if path is None:
+        yield None
+        return
+    fd, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent)
+    os.close(fd)
+    tmp = Path(name)
+    keep = False
+    try:
+        yield tmp
+        keep = True
+    except Exception:
+        keep = True
+        raise
+    finally:
+        if keep and tmp.exists() and tmp.stat().st_size > 0:
+            os.replace(tmp, path)
+        else:
+            with contextlib.suppress(FileNotFoundError):
+                tmp.unlink()
 
 
 @contextlib.contextmanager
@@ -189,22 +369,23 @@ def _stdout_to_stderr(active: bool) -> Iterator[None]:
 
 
 def solve_json(plan: Any, check: Any) -> dict[str, Any]:
-    """The ``--json`` object (keys in the module docstring)."""
-
-    def num(x: float | None) -> float | None:
-        return None if x is None or not math.isfinite(x) else float(x)
+    """The ``--json`` object (keys in the module docstring); pass it through
+    :func:`expert.validate.json_ready` before ``json.dumps(..., allow_nan=False)``."""
+    from expert.validate import ARRIVAL_TOL
 
     exact = check.to_dict()
     return {
-        "status": plan.status,
-        "optimal": plan.optimal,
+        "status": "stalled" if check.failed else plan.status,
+        "optimal": bool(plan.optimal and not check.failed),
+        "solver_status": plan.status,
+        "trip_status": exact["trip_status"],
         "formulation": plan.formulation,
         "route": plan.route_name,
         "vehicle": plan.vehicle_name,
         "map": plan.map_name,
         "deadline": plan.deadline,
         "trip_time_s": plan.trip_time,
-        "objective_MJ": num(plan.objective_MJ),
+        "objective_MJ": plan.objective_MJ,
         "energy_MJ": plan.energy_MJ,
         "energy_kind": plan.energy_kind,
         "comfort_MJ": plan.comfort_MJ,
@@ -216,32 +397,43 @@ def solve_json(plan: Any, check: Any) -> dict[str, Any]:
         "exact_arrival_s": exact["exact_arrival_s"],
         "exact_energy_MJ": exact["exact_energy_MJ"],
         "on_time": exact["on_time"],
+        "arrival_tol_s": ARRIVAL_TOL,
         "verdict": exact["verdict"],
-        "mip_gap": num(plan.mip_gap),
+        "mip_gap": plan.mip_gap,
         "n_variables": plan.n_variables,
         "n_binaries": plan.n_binaries,
         "n_constraints": plan.n_constraints,
-        "forces_N": plan.forces.tolist(),
-        "speeds_mps": plan.model_speed.tolist(),
-        "pwa_speeds_mps": plan.pwa_speed.tolist(),
-        "times_s": plan.time.tolist(),
+        "forces_N": plan.forces,
+        "speeds_mps": plan.model_speed,
+        "pwa_speeds_mps": plan.pwa_speed,
+        "times_s": plan.time,
         "exact_speeds_mps": exact["exact_speeds_mps"],
         "exact_times_s": exact["exact_times_s"],
-        "cells": None if plan.cell is None else plan.cell.tolist(),
+        "cells": plan.cell,
     }
 
 
+# ----------------------------------------------------------------------------- reproduce
 def _reproduce(args: argparse.Namespace) -> int:
-    from expert.report import reproduce
+    from expert.report import check_out, reproduce
 
-    routes = [int(x) for x in args.routes.split(",") if x.strip()]
-    path = reproduce(
-        args.out,
-        routes=routes,
-        time_limit=args.time_limit,
-        literal=not args.skip_literal,
-        exact=not args.skip_exact,
-        figures=not args.no_figures,
-    )
+    check_out(args.out, overwrite=args.overwrite, option="--out")
+    try:
+        path = reproduce(
+            args.out,
+            routes=args.routes,
+            time_limit=args.time_limit,
+            literal=not args.skip_literal,
+            exact=not args.skip_exact,
+            figures=not args.no_figures,
+            overwrite=args.overwrite,
+        )
+    except KeyboardInterrupt:
+        print(
+            f"limetime reproduce: interrupted; the plans finished so far are kept in "
+            f"{args.out}/plans: rerun with the same --out (without --overwrite) to continue",
+            file=sys.stderr,
+        )
+        return EXIT_INTERRUPTED
     print(f"wrote {path}", file=sys.stderr)
     return 0

@@ -24,6 +24,12 @@ plan with its cells fixed and the cut loop run to the simulator's arrival an upp
 
 General vehicles (Davis ``r1 ≠ 0``, power limits, curves, tunnels) go through the sequential
 linearisation of :mod:`expert.exact_general`. The thesis vehicle is solved directly.
+
+Time limit: ``time_limit`` bounds the whole solve (one :class:`~expert.exact_model.TimeBudget`
+shared by every HiGHS run of all phases). When it runs out, the best plan found so far is
+returned with ``notes["stopped"]`` (``"time limit"``) and ``notes["stopped_gap"]`` (the gap
+to the best known bound, ``None`` if none), and :func:`expert.exact_plan.to_plan` reports it as
+not optimal; without any plan :class:`~expert.exact_cuts.SolveStopped` is raised.
 """
 
 from __future__ import annotations
@@ -40,12 +46,13 @@ from expert.exact_cells import merge_cells
 from expert.exact_cuts import (
     ARRIVAL_TOL,
     InfeasibleError,
+    SolveStopped,
     bundle_cuts,
     initial_cuts,
     run_cut_loop,
 )
 from expert.exact_mip import run_map_loop
-from expert.exact_model import ExactData, ExactLP, ExactSolution
+from expert.exact_model import STOP_WORDS, ExactData, ExactLP, ExactSolution, TimeBudget
 from limetime_env import EfficiencyMap, Route, Vehicle
 from limetime_env.physics import interval_coefficients
 from limetime_env.simulator import IntervalStepper, Trajectory, run_stepper
@@ -59,6 +66,13 @@ branch-and-bound (thesis route 6: 2 instead of 1 on the refined route)."""
 
 MAP_DISCREPANCY = 0.005
 """Largest allowed |model − simulator| battery energy, as a share of the route energy."""
+
+MIN_MEAN_SPEED = 0.1
+"""Slowest mean speed ``L/T`` [m/s] the exact formulation solves (a deadline of at most
+``L/0.1`` s: 28 h on a 10 km route). Slower, the optimal plan only crawls closer to the
+rolling-resistance energy, its node energies approach the cuts' floor
+(:func:`~expert.exact_cuts.floor_energy`) and the tangents lose their precision (at ``L/T``
+≈ 1e-4 m/s the replay stalls)."""
 
 EXACT_OPTION_NAMES = ("arrival_tol", "max_interval_length")
 """Options of the exact formulation on top of the common solve options."""
@@ -159,8 +173,10 @@ def build_lp(
     threads: int | None = None,
     time_limit: float | None = None,
     mip_rel_gap: float = 1e-4,
+    budget: TimeBudget | None = None,
 ) -> ExactLP:
-    """The live model with its initial cuts."""
+    """The live model with its initial cuts (``budget``: a time budget shared with other
+    models; otherwise one of ``time_limit`` for this model)."""
     cells = None
     if efficiency_map is not None:
         if vehicle.has_power_limit:
@@ -184,6 +200,7 @@ def build_lp(
         time_limit=time_limit,
         mip_rel_gap=mip_rel_gap,
         name=f"exact-{route.name}",
+        budget=budget,
     )
     lp.add_exact_time_cuts(initial_cuts(data))
     return lp
@@ -240,6 +257,20 @@ def infeasible_deadline_error(
     )
 
 
+def slowest_trip_error(route: Route) -> InfeasibleError | None:
+    """The error for a deadline beyond ``L /`` :data:`MIN_MEAN_SPEED`, else ``None``."""
+    longest = route.length / MIN_MEAN_SPEED
+    if route.trip_time <= longest:
+        return None
+    return InfeasibleError(
+        f"deadline {route.trip_time:g} s asks route {route.name!r} ({route.length:.0f} m) for a "
+        f"mean speed of {route.length / route.trip_time:.3g} m/s; formulation 'exact' solves "
+        f"mean speeds down to {MIN_MEAN_SPEED:g} m/s, i.e. trip times of at most {longest:.0f} s "
+        "on this route (slower, the plan only crawls nearer to the rolling-resistance energy, "
+        f"with either deadline); choose a trip time of at most {longest:.0f} s"
+    )
+
+
 def _min_time(route: Route, vehicle: Vehicle, e_start: float | None) -> float:
     if is_closed_form(vehicle):
         return minimum_running_time(route, vehicle, e_start=e_start)
@@ -291,17 +322,22 @@ def solve_closed_form(
     max_rounds: int = 400,
     warm_E: np.ndarray | None = None,
     warm_u: np.ndarray | None = None,
+    budget: TimeBudget | None = None,
 ) -> ExactResult:
     """The exact plan of a thesis-type vehicle on ``route`` as given (no splitting).
 
     ``warm_E``, ``warm_u``: node energies and forces of a nearby plan (e.g. the previous
     refinement's); tangent cuts there are added from the start and, with a map, its cells
-    start the first MILP.
+    start the first MILP. ``budget``: the time budget of the whole solve (default: one of
+    ``time_limit`` seconds); a plan found before it ran out carries ``notes["stopped"]``.
 
     Raises:
         InfeasibleError: The deadline is below the minimum running time (stated).
+        SolveStopped: The budget ran out (or HiGHS was interrupted) before any plan.
     """
     t0 = time.perf_counter()
+    if budget is None:
+        budget = TimeBudget(time_limit)
     data = exact_data(route, vehicle, comfort=comfort, deadline=deadline)
     lp = build_lp(
         route,
@@ -309,8 +345,8 @@ def solve_closed_form(
         efficiency_map,
         data,
         threads=threads,
-        time_limit=time_limit,
         mip_rel_gap=mip_rel_gap,
+        budget=budget,
     )
     if warm_E is not None and np.all(np.isfinite(warm_E)):
         lp.add_exact_time_cuts(bundle_cuts(data, np.asarray(warm_E, dtype=float), WARM_BUNDLE))
@@ -343,9 +379,20 @@ def solve_closed_form(
         notes.update(map_notes)
     else:
         loop = run_cut_loop(lp, judge, tol=arrival_tol, max_rounds=max_rounds, on_infeasible=fail)
+        if loop.stopped:
+            if not (loop.accepted and loop.solution.has_values):
+                raise SolveStopped(loop.stopped)
+            # a plan on time, from an LP stopped before optimality: no bound is known
+            notes.update(stopped=STOP_WORDS[loop.stopped], stopped_gap=None)
     rounds += loop.rounds
     sol = loop.solution
     traj = replay(stepper, np.asarray(sol.u, dtype=float), data.e_start)
+    if traj.stalled:  # never a solution, whatever the model says
+        raise InfeasibleError(
+            f"route {route.name!r}: the exact model's plan stalls at {traj.stall_position:.1f} m "
+            f"in the simulator and never arrives (deadline {route.trip_time:g} s); "
+            "check the deadline and the boundary speeds"
+        )
     sol.u = np.asarray(traj.forces, dtype=float)  # as replayed (see replay)
     model_energy = sol.objective - sol.comfort
     h = lp.h
@@ -422,16 +469,24 @@ def solve_thesis_type(
 ) -> ExactResult:
     """:func:`solve_closed_form`, then, with a map, split the intervals that cross an RPM
     column edge until the model–simulator energy discrepancy is below :data:`MAP_DISCREPANCY`
-    of the route energy (at most ``max_refinements`` times; the notes say how it ended)."""
+    of the route energy (at most ``max_refinements`` times; the notes say how it ended).
+
+    ``time_limit`` (or ``budget``) bounds all refinements together; when it runs out during a
+    refinement, the previous refinement's plan is returned, marked ``notes["stopped"]``.
+    """
     t0 = time.perf_counter()
     if max_interval_length is not None:
         route = route.split(max_interval_length)
+    if options.get("budget") is None:  # one budget for every refinement
+        options["budget"] = TimeBudget(options.pop("time_limit", None))
+    options.pop("time_limit", None)
     result = solve_closed_form(route, vehicle, efficiency_map, **options)
     history = [(route.n, result.discrepancy)]
     while (
         efficiency_map is not None
         and result.discrepancy > MAP_DISCREPANCY
         and len(history) <= max_refinements
+        and "stopped" not in result.notes
     ):
         if not crossing_intervals(result.trajectory):
             break
@@ -440,10 +495,16 @@ def solve_thesis_type(
         warm = replay(
             IntervalStepper(refined, vehicle, efficiency_map), warm_u, 0.5 * route.v_start**2
         ).E
-        route = refined
-        result = solve_closed_form(
-            route, vehicle, efficiency_map, warm_E=warm, warm_u=warm_u, **options
-        )
+        try:
+            finer = solve_closed_form(
+                refined, vehicle, efficiency_map, warm_E=warm, warm_u=warm_u, **options
+            )
+        except SolveStopped as stop:
+            # the previous plan stands, but the refinement it needed was not solved: no bound
+            # of the refined problem is known
+            result.notes.update(stopped=STOP_WORDS[stop.status], stopped_gap=None)
+            break
+        route, result = refined, finer
         history.append((route.n, result.discrepancy))
     result.notes["refinements"] = [{"intervals": n, "energy_discrepancy": d} for n, d in history]
     result.solve_seconds = time.perf_counter() - t0

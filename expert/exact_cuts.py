@@ -16,7 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from expert.exact_model import ExactData, ExactLP, ExactSolution
+from expert.errors import NoSolutionError
+from expert.exact_model import STOP_WORDS, ExactData, ExactLP, ExactSolution
 from expert.exact_time import Cut, tangent_cut
 
 ARRIVAL_TOL = 0.05
@@ -35,6 +36,21 @@ GRID = (0.35, 0.55, 0.75, 0.9, 1.0, 1.1, 1.25, 1.45, 1.75)
 class InfeasibleError(ValueError):
     """The exact model has no solution (deadline below the minimum running time, or limits
     that contradict the boundary speeds)."""
+
+
+class SolveStopped(NoSolutionError):
+    """The time budget ran out (or HiGHS was interrupted) before any plan was found.
+
+    Attributes:
+        status: The HiGHS status that stopped the solve (a key of
+            :data:`~expert.exact_model.STOP_WORDS`).
+    """
+
+    def __init__(self, status: str) -> None:
+        super().__init__(
+            f"the exact solve stopped ({STOP_WORDS.get(status, status)}) before it found a plan"
+        )
+        self.status = status
 
 
 def floor_energy(data: ExactData) -> float:
@@ -119,12 +135,17 @@ class LoopResult:
         arrival: Exact arrival of that solution by the referee [s].
         rounds: Number of solves.
         seconds: Wall time [s].
+        accepted: The referee's arrival meets the deadline within the tolerance.
+        stopped: HiGHS status that ended the loop early (time limit, interrupt), or ``None``.
+            Then ``solution`` may hold no point, and a point is a plan only if ``accepted``.
     """
 
     solution: ExactSolution
     arrival: float
     rounds: int
     seconds: float
+    accepted: bool = True
+    stopped: str | None = None
 
 
 def run_cut_loop(
@@ -140,6 +161,9 @@ def run_cut_loop(
     ``deadline="max"``: arrival ≤ T + tol. ``"equal"``: also arrival ≥ T − tol; when the
     ``max`` solution arrives early, the inner restriction :meth:`ExactLP.set_arrival_floor`
     (tangents at the current point) is added and updated each round.
+
+    A solve that HiGHS stops early (the time budget, an interrupt) ends the loop with
+    ``stopped`` set; its point (if any) is checked by the referee like any other.
     """
     data = lp.data
     t0 = time.perf_counter()
@@ -148,7 +172,9 @@ def run_cut_loop(
     while True:
         rounds += 1
         sol = lp.solve()
-        if sol.status not in ("Optimal", "Time limit reached"):
+        if sol.status in STOP_WORDS and not sol.has_values:
+            return LoopResult(sol, math.nan, rounds, time.perf_counter() - t0, False, sol.status)
+        if sol.status != "Optimal" and sol.status not in STOP_WORDS:
             err = on_infeasible(sol.status) if on_infeasible else None
             raise err or InfeasibleError(f"exact model: HiGHS status {sol.status!r}")
         new = violated_cuts(data, sol)
@@ -161,8 +187,9 @@ def run_cut_loop(
             late = not math.isfinite(arrival) or arrival > T + tol
         early = data.deadline == "equal" and not late and arrival < T - tol
         done = not late and not early
-        if done or rounds >= max_rounds or sol.status == "Time limit reached":
-            return LoopResult(sol, arrival, rounds, time.perf_counter() - t0)
+        stopped = sol.status if sol.status in STOP_WORDS else None
+        if done or rounds >= max_rounds or stopped:
+            return LoopResult(sol, arrival, rounds, time.perf_counter() - t0, done, stopped)
         if early or floor_on:
             floor_on = True
             lp.set_arrival_floor(
@@ -173,5 +200,5 @@ def run_cut_loop(
             )
         if not new and not early:
             # Model and referee disagree (general vehicles): the caller corrects the model.
-            return LoopResult(sol, arrival, rounds, time.perf_counter() - t0)
+            return LoopResult(sol, arrival, rounds, time.perf_counter() - t0, False)
         lp.add_exact_time_cuts(new)

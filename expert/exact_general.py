@@ -31,6 +31,11 @@ surrogate is corrected from the simulator until both agree on the plan:
 
 At the fixed point the surrogate is exact for the plan, so the plan is feasible under the true
 dynamics and its reported energy and arrival are the simulator's.
+
+Time limit: one :class:`~expert.exact_model.TimeBudget` is shared by all steps (and the
+refinement levels of :func:`solve_general_refined`). When it runs out, the best replay found so
+far that is feasible under the true dynamics is returned with ``notes["stopped"]``; without one
+:class:`~expert.exact_cuts.SolveStopped` is raised.
 """
 
 from __future__ import annotations
@@ -48,8 +53,15 @@ from expert.exact import (
     exact_data,
     infeasible_deadline_error,
 )
-from expert.exact_cuts import ARRIVAL_TOL, InfeasibleError, cut_at, initial_cuts, run_cut_loop
-from expert.exact_model import ExactData, ExactLP
+from expert.exact_cuts import (
+    ARRIVAL_TOL,
+    InfeasibleError,
+    SolveStopped,
+    cut_at,
+    initial_cuts,
+    run_cut_loop,
+)
+from expert.exact_model import STOP_WORDS, ExactData, ExactLP, TimeBudget
 from limetime_env import Route, Vehicle
 from limetime_env.physics import interval_coefficients
 from limetime_env.simulator import IntervalStepper, Trajectory, run_stepper
@@ -246,14 +258,20 @@ def solve_general(
     max_rounds: int = 400,
     max_iterations: int = MAX_SLP_ITERATIONS,
     fixed_eta: bool = True,
+    budget: TimeBudget | None = None,
 ) -> ExactResult:
     """The exact plan of a general vehicle (module docstring); constant efficiencies only.
+
+    ``budget``: the time budget of the whole solve (default: one of ``time_limit`` seconds).
 
     Raises:
         InfeasibleError: The deadline is below the minimum running time (stated), or the
             linearisation did not reach a feasible plan (the message says what failed).
+        SolveStopped: The budget ran out (or HiGHS was interrupted) before a feasible plan.
     """
     t0 = time.perf_counter()
+    if budget is None:
+        budget = TimeBudget(time_limit)
     data = exact_data(route, vehicle, comfort=comfort, deadline=deadline)
     data.e_upper = data.e_upper * (1.0 - SPEED_MARGIN)
     stepper = IntervalStepper(route, vehicle)
@@ -266,7 +284,7 @@ def solve_general(
     lp: ExactLP | None = None
     for it in range(max_iterations):
         if lp is None or not fixed_eta:
-            lp = build_lp(route, vehicle, None, data, threads=threads, time_limit=time_limit)
+            lp = build_lp(route, vehicle, None, data, threads=threads, budget=budget)
             lp.add_exact_time_cuts(
                 [cut_at(data, i, E0, E1, (i == 0, i == data.n - 1)) for i, E0, E1 in points]
             )
@@ -295,6 +313,8 @@ def solve_general(
             lp, model_arrival, tol=0.2 * arrival_tol, max_rounds=max_rounds, on_infeasible=fail
         )
         rounds += loop.rounds
+        if loop.stopped and not loop.solution.has_values:
+            break
         points = _active_points(lp, loop.solution, points)
         sol = loop.solution
         traj = run_stepper(stepper, np.asarray(sol.u, dtype=float), data.e_start)
@@ -347,7 +367,7 @@ def solve_general(
         )
         if feasible and (best is None or sol.objective < best.solution.objective):
             best = result
-        if ok:
+        if ok or loop.stopped:
             break
         E_plan, u_plan = np.asarray(sol.E), np.asarray(sol.u)
         data = _relinearise(
@@ -360,6 +380,15 @@ def solve_general(
             np.asarray(sol.u),
             fixed_eta=fixed_eta,
         )
+    if budget.stopped is not None:
+        # cut short: the converged plan (from a solve HiGHS stopped early), else the best
+        # feasible replay; no bound is known either way
+        final = result if result is not None and result.notes["converged"] else best
+        if final is None:
+            raise SolveStopped(budget.stopped)
+        final.notes.update(stopped=STOP_WORDS[budget.stopped], stopped_gap=None)
+        final.notes["energy_discrepancy"] = final.discrepancy
+        return final
     assert result is not None
     if not result.notes["converged"] and best is not None:
         # Feasible under the true dynamics, but the envelope's linearisation kept moving:
@@ -382,6 +411,7 @@ def solve_general(
                 max_rounds=max_rounds,
                 max_iterations=max_iterations,
                 fixed_eta=False,
+                budget=budget,
             )
         last = history[-1]
         raise InfeasibleError(
@@ -438,12 +468,19 @@ def solve_general_refined(
 ) -> ExactResult:
     """:func:`solve_general` on intervals of at most ``coarse_length``, then again with the
     regime-change intervals (:func:`regime_intervals`) cut to at most ``fine_length`` (a
-    tuple: one refinement level per length, each on the previous level's regime changes)."""
+    tuple: one refinement level per length, each on the previous level's regime changes).
+
+    ``time_limit`` bounds all levels together; when it runs out during a level, the previous
+    level's plan is returned, marked ``notes["stopped"]``."""
     t0 = time.perf_counter()
+    if options.get("budget") is None:
+        options["budget"] = TimeBudget(options.get("time_limit"))
     current = route.split(coarse_length)
     result = solve_general(current, vehicle, **options)
     levels = []
     for fine in (fine_length,) if isinstance(fine_length, int | float) else fine_length:
+        if "stopped" in result.notes:
+            break
         which = regime_intervals(result, vehicle)
         if not which:
             break
@@ -458,8 +495,14 @@ def solve_general_refined(
                 "energy_before_J": result.energy,
             }
         )
-        current = current.replace(segments=tuple(segs))
-        result = solve_general(current, vehicle, **options)
+        finer = current.replace(segments=tuple(segs))
+        try:
+            result = solve_general(finer, vehicle, **options)
+        except SolveStopped as stop:
+            levels.pop()
+            result.notes.update(stopped=STOP_WORDS[stop.status], stopped_gap=None)
+            break
+        current = finer
     result.notes["refinement"] = {
         "coarse_length_m": coarse_length,
         "levels": levels,

@@ -10,6 +10,13 @@ Re-solving the MILP after every cut round is slow, so the loop works with two bo
    arrival meets the deadline: a plan, i.e. an **upper bound**;
 4. stop when ``(upper − lower)/|upper| ≤ gap``; otherwise the cuts of step 3 stay in the
    model and the MILP is re-solved from the fixed plan's cells (an incumbent again).
+
+Under a time budget (:class:`~expert.exact_model.TimeBudget`) every MILP leaves
+:attr:`~expert.exact_model.TimeBudget.milp_reserve` to step 3. A MILP cut short still
+gives cells (its incumbent, or else the start cells) and its best bound; the loop then ends
+with the best plan so far, reported as stopped (``notes["stopped"]``) with the gap to the
+largest MILP bound (``notes["stopped_gap"]``, ``None`` when no bound is known). Without a
+plan it raises :class:`~expert.exact_cuts.SolveStopped`.
 """
 
 from __future__ import annotations
@@ -19,8 +26,8 @@ from typing import Any
 
 import numpy as np
 
-from expert.exact_cuts import LoopResult, run_cut_loop
-from expert.exact_model import ExactLP, ExactSolution
+from expert.exact_cuts import LoopResult, SolveStopped, run_cut_loop
+from expert.exact_model import STOP_WORDS, ExactLP, ExactSolution
 
 MAP_GAP = 1e-4
 """Relative gap between the MILP bound and the plan at which the map loop stops."""
@@ -73,40 +80,61 @@ def run_map_loop(
     lp.relax_integrality(True)
     relaxed = run_cut_loop(lp, referee, tol=tol, max_rounds=max_rounds, on_infeasible=on_infeasible)
     rounds = relaxed.rounds
+    if relaxed.stopped:  # no time left for a MILP nor a plan
+        lp.relax_integrality(False)
+        raise SolveStopped(relaxed.stopped)
     start = cells_of_point(lp, relaxed.solution if warm is None else warm)
     lp.set_arrival_floor(None)  # the relaxation's "equal" restriction is not the MILP's
     lp.relax_integrality(False)
     notes: dict[str, Any] = {"lp_relaxation_rounds": relaxed.rounds, "milp_solves": 0}
     best: LoopResult | None = None
     lower = -np.inf
+    bound = -np.inf  # largest MILP best bound (a lower bound of the cut model's optimum)
+    stopped: str | None = None
     for _ in range(MAX_MILP_SOLVES):
         lp.h.setSolution(cols.size, cols, start.ravel())
-        mip = lp.solve()
+        mip = lp.solve(reserve=lp.budget.milp_reserve)
         notes["milp_solves"] += 1
         rounds += 1
-        if mip.status not in ("Optimal", "Time limit reached"):
+        if mip.status in STOP_WORDS:
+            stopped = mip.status
+        elif mip.status != "Optimal":
             raise on_infeasible(mip.status)
-        lower = max(lower, mip.objective)
-        notes["milp_gap"] = mip.mip_gap
-        chosen = np.zeros_like(start)
-        chosen[
-            np.arange(lp.data.n),
-            np.asarray(lp.h.getSolution().col_value)[lp.var["cell"]].argmax(axis=1),
-        ] = 1.0
+        chosen = start  # the incumbent handed to HiGHS, when it stopped without a point
+        if mip.has_values:
+            lower = max(lower, mip.objective)
+            bound = max(bound, mip.bound)
+            notes["milp_gap"] = mip.mip_gap
+            chosen = np.zeros_like(start)
+            chosen[
+                np.arange(lp.data.n),
+                np.asarray(lp.h.getSolution().col_value)[lp.var["cell"]].argmax(axis=1),
+            ] = 1.0
         lp.h.changeColsBounds(cols.size, cols, chosen.ravel(), chosen.ravel())
         plan = run_cut_loop(
             lp, referee, tol=tol, max_rounds=max_rounds, on_infeasible=on_infeasible
         )
         lp.h.changeColsBounds(cols.size, cols, np.zeros(cols.size), np.ones(cols.size))
         rounds += plan.rounds
-        if best is None or plan.solution.objective < best.solution.objective:
+        stopped = stopped or plan.stopped
+        usable = not plan.stopped or (plan.accepted and plan.solution.has_values)
+        if usable and (best is None or plan.solution.objective < best.solution.objective):
             best = plan
         start = chosen
-        upper = best.solution.objective
-        if (upper - lower) <= gap * abs(upper) or mip.status == "Time limit reached":
+        if best is None or stopped:
             break
-    assert best is not None
+        upper = best.solution.objective
+        if (upper - lower) <= gap * abs(upper):
+            break
+    if best is None:
+        raise SolveStopped(stopped or "Time limit reached")
     notes["lower_bound_J"] = lower
     notes["bound_gap"] = (best.solution.objective - lower) / max(abs(best.solution.objective), 1)
+    if stopped:
+        notes["stopped"] = STOP_WORDS[stopped]
+        upper = best.solution.objective
+        notes["stopped_gap"] = (
+            (upper - bound) / max(abs(upper), 1.0) if np.isfinite(bound) else None
+        )
     best.rounds = rounds
     return best, notes

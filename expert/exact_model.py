@@ -15,7 +15,8 @@ the exact interval time (:meth:`ExactLP.add_exact_time_cuts`) and power-envelope
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import highspy
@@ -30,6 +31,65 @@ KN = 1e3
 
 MJ = 1e6
 """Model energy unit [J]."""
+
+STOP_WORDS = {"Time limit reached": "time limit", "Interrupted by user": "interrupted"}
+"""HiGHS statuses that end a solve early, and the plan status each gives (the words of
+:func:`expert.solver.run_highs`)."""
+
+MILP_RESERVE = 0.4
+"""Share of a time limit kept back from every MILP (at most :data:`MILP_RESERVE_CAP`), so that
+the cut loop that turns the MILP's cells into a plan (:mod:`expert.exact_mip`) can still run
+when the MILP is cut short."""
+
+MILP_RESERVE_CAP = 2.0
+"""Largest time kept back from a MILP [s]."""
+
+
+class TimeBudget:
+    """One wall-clock limit shared by every HiGHS run of a solve.
+
+    ``--solver-time-limit`` / ``time_limit=`` bounds the **whole** exact solve (all cut rounds,
+    MILPs, map refinements and linearisation steps), not each HiGHS call: every run gets the
+    time that is left (:meth:`ExactLP.solve`), and once it is spent no further run starts. The
+    first run that HiGHS stops early is recorded in :attr:`stopped` (a key of
+    :data:`STOP_WORDS`).
+
+    Args:
+        limit: Total limit [s], or ``None`` for none.
+        clock: Monotonic clock [s] (injectable for tests).
+    """
+
+    def __init__(
+        self, limit: float | None = None, clock: Callable[[], float] = time.perf_counter
+    ) -> None:
+        self.limit = None if limit is None else float(limit)
+        self.clock = clock
+        self.start = clock()
+        self.stopped: str | None = None
+
+    def remaining(self, reserve: float = 0.0) -> float:
+        """Seconds left, less ``reserve`` seconds (``inf`` without a limit; 0 after an
+        interrupt)."""
+        if self.stopped == "Interrupted by user":
+            return 0.0
+        if self.limit is None:
+            return math.inf
+        return self.limit - reserve - (self.clock() - self.start)
+
+    @property
+    def milp_reserve(self) -> float:
+        """Seconds kept back from a MILP (:data:`MILP_RESERVE`, :data:`MILP_RESERVE_CAP`)."""
+        return 0.0 if self.limit is None else min(MILP_RESERVE * self.limit, MILP_RESERVE_CAP)
+
+    def record(self, status: str) -> None:
+        """Note a HiGHS status; the first early stop (:data:`STOP_WORDS`) is kept."""
+        if status in STOP_WORDS and self.stopped is None:
+            self.stopped = status
+
+    @property
+    def word(self) -> str | None:
+        """Plan status of the early stop (``"time limit"``, ``"interrupted"``), or ``None``."""
+        return None if self.stopped is None else STOP_WORDS[self.stopped]
 
 
 @dataclass
@@ -252,6 +312,8 @@ class ExactSolution:
         cells: Chosen cell per interval ``(row, col)`` or ``None`` without a map.
         mip_gap: HiGHS's relative MIP gap (0 for an LP).
         battery: Battery energy the model counts per interval [J].
+        bound: HiGHS's best bound on the objective [J] (the MIP dual bound; the objective
+            itself for an LP solved to optimality; NaN when unknown).
     """
 
     status: str
@@ -263,6 +325,12 @@ class ExactSolution:
     cells: list[tuple[int, int]] | None
     mip_gap: float
     battery: np.ndarray | None = None
+    bound: float = math.nan
+
+    @property
+    def has_values(self) -> bool:
+        """Whether the solve returned a point (an early stop may return none)."""
+        return self.E.size > 0
 
 
 class ExactLP:
@@ -278,9 +346,12 @@ class ExactLP:
         time_limit: float | None = None,
         mip_rel_gap: float = 1e-4,
         name: str = "exact",
+        budget: TimeBudget | None = None,
     ) -> None:
         self.data = data
         self.cells = cells
+        self.budget = budget if budget is not None else TimeBudget(time_limit)
+        self._integral = cells is not None
         model = MilpModel(name)
         add_exact_variables(model, data)
         add_force_recursion(model, data)
@@ -300,8 +371,6 @@ class ExactLP:
         h.setOptionValue("mip_rel_gap", float(mip_rel_gap))
         h.setOptionValue("primal_feasibility_tolerance", 1e-9)
         h.setOptionValue("dual_feasibility_tolerance", 1e-9)
-        if time_limit is not None:
-            h.setOptionValue("time_limit", float(time_limit))
         if cells is not None:
             # The loop always hands HiGHS a feasible incumbent (expert.exact_mip); its sub-MIP
             # heuristics (RINS/RENS) and restarts then cost more time than they save.
@@ -481,37 +550,38 @@ class ExactLP:
         cols = self.var["cell"].ravel().astype(np.int32)
         kind = np.full(cols.size, 0 if relax else 1, dtype=np.uint8)
         self.h.changeColsIntegrality(cols.size, cols, kind)
+        self._integral = not relax
 
     # ------------------------------------------------------------------ solve
-    def solve(self) -> ExactSolution:
-        """Run HiGHS and read the solution back (SI units)."""
+    def solve(self, reserve: float = 0.0) -> ExactSolution:
+        """Run HiGHS within what is left of the time budget and read the solution back (SI).
+
+        HiGHS gets the budget's remaining time less ``reserve`` seconds (the map loop passes
+        :attr:`TimeBudget.milp_reserve` for its MILPs); when none is left, HiGHS is not run and
+        the status is ``"Time limit reached"`` without a point. A run that HiGHS stops early
+        (time limit, interrupt) returns its feasible point if it has one and is recorded in the
+        budget.
+        """
         h = self.h
-        # one global HiGHS scheduler per process: reset it so that a run after other solves
-        # with another thread count (expert.solve, other code) is never refused (~10 µs)
-        h.resetGlobalScheduler(True)
-        h.run()
-        status = h.modelStatusToString(h.getModelStatus())
+        if self.budget.remaining(reserve) <= 0.0:
+            self.budget.record("Time limit reached")
+            return self._no_point("Time limit reached")
+        status = self._run(reserve)
         if status == "Not Set":  # HiGHS's global scheduler runs another thread count
-            h.resetGlobalScheduler(True)
-            h.run()
-            status = h.modelStatusToString(h.getModelStatus())
+            status = self._run(reserve)
         if status in ("Unknown", "Solve error"):  # numerical trouble: cold restart, then
             h.clearSolver()  # HiGHS's default tolerances
-            h.run()
-            status = h.modelStatusToString(h.getModelStatus())
+            status = self._run(reserve)
             if status in ("Unknown", "Solve error"):
                 h.setOptionValue("primal_feasibility_tolerance", 1e-7)
                 h.setOptionValue("dual_feasibility_tolerance", 1e-7)
                 h.clearSolver()
-                h.run()
-                status = h.modelStatusToString(h.getModelStatus())
+                status = self._run(reserve)
+        self.budget.record(status)
         if status != "Optimal" and not (
-            status in ("Time limit reached", "Interrupted by user")
-            and h.getInfo().primal_solution_status == 2
+            status in STOP_WORDS and h.getInfo().primal_solution_status == 2
         ):
-            return ExactSolution(
-                status, np.zeros(0), np.zeros(0), np.zeros(0), math.nan, math.nan, None, math.nan
-            )
+            return self._no_point(status)
         x = np.asarray(h.getSolution().col_value)
         info = h.getInfo()
         E = x[self.var["E"]]
@@ -524,10 +594,32 @@ class ExactLP:
             k = x[self.var["cell"]].argmax(axis=1)
             cells = [(int(self.cells.row[j]), int(self.cells.col_first[j])) for j in k]
         gap = float(info.mip_gap) if "cell" in self.var else 0.0
+        bound = objective if status == "Optimal" else math.nan
+        if self._integral and math.isfinite(info.mip_dual_bound):
+            # HiGHS's objective and bound share its offset: their difference is in MJ
+            bound = objective - (info.objective_function_value - info.mip_dual_bound) * MJ
         cost = self.energy_cost
         blocks = ("cell_force",) if "cell" in self.var else ("u_traction", "u_regen")
         battery = np.zeros(self.data.n)
         for name in blocks:
             cols = self.var[name].reshape(self.data.n, -1)
             battery += (cost[cols] * x[cols]).sum(axis=1) * MJ
-        return ExactSolution(status, E, u, t, objective, comfort, cells, gap, battery)
+        return ExactSolution(status, E, u, t, objective, comfort, cells, gap, battery, bound)
+
+    def _run(self, reserve: float) -> str:
+        """One HiGHS run with the remaining budget as its time limit; the model status."""
+        h = self.h
+        left = self.budget.remaining(reserve)
+        # HiGHS compares its time_limit with the run time summed over all runs of this object
+        limit = h.getRunTime() + max(left, 1e-3) if math.isfinite(left) else math.inf
+        h.setOptionValue("time_limit", limit)
+        # one global HiGHS scheduler per process: reset it so that a run after other solves
+        # with another thread count (expert.solve, other code) is never refused (~10 µs)
+        h.resetGlobalScheduler(True)
+        h.run()
+        return h.modelStatusToString(h.getModelStatus())
+
+    @staticmethod
+    def _no_point(status: str) -> ExactSolution:
+        empty = np.zeros(0)
+        return ExactSolution(status, empty, empty, empty, math.nan, math.nan, None, math.nan)

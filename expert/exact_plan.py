@@ -14,19 +14,34 @@ map, a MILP bound within 1e-4 of the plan: ``mip_gap`` is that certificate); ``g
 the map loop stopped above 1e-4; general vehicles are a fixed point of the sequential
 linearisation (the power envelope makes the problem non-convex), reported as ``local optimum
 (sequential linearisation)`` and never as proven optimal.
+
+A solve cut short by ``time_limit`` (which bounds the whole solve, every cut round, MILP,
+refinement and linearisation step together) is reported as ``time limit`` (``interrupted``
+after an interrupt), never optimal, with ``mip_gap`` the relative gap between the plan and the
+best MILP bound when one is known and ``None`` otherwise; when it stopped before any plan,
+:class:`~expert.errors.NoSolutionError` says so.
 """
 
 from __future__ import annotations
 
+import math
 import time
 from typing import Any
 
 import numpy as np
 
-from expert.exact import EXACT_OPTION_NAMES, ExactResult, is_closed_form, solve_thesis_type
-from expert.exact_cuts import ARRIVAL_TOL, InfeasibleError
+from expert.exact import (
+    EXACT_OPTION_NAMES,
+    MIN_MEAN_SPEED,
+    ExactResult,
+    is_closed_form,
+    slowest_trip_error,
+    solve_thesis_type,
+)
+from expert.exact_cuts import ARRIVAL_TOL, InfeasibleError, SolveStopped
 from expert.exact_model import ExactLP
 from expert.registry import BuiltModel, Decoded, register_formulation
+from limetime_env._validate import json_ready
 
 
 def _solver_kwargs(solver: Any) -> dict[str, Any]:
@@ -39,7 +54,7 @@ def _solver_kwargs(solver: Any) -> dict[str, Any]:
 
 def solve_exact_problem(problem: Any, solver: Any) -> Any:
     """The registry's solve hook: ``(Problem, SolverOptions) → Plan``."""
-    from expert.errors import InfeasiblePlanError
+    from expert.errors import InfeasiblePlanError, NoSolutionError
     from expert.exact_general import solve_general, solve_general_refined
 
     extra = dict(problem.extra)
@@ -48,6 +63,9 @@ def solve_exact_problem(problem: Any, solver: Any) -> Any:
     common = {"comfort": problem.comfort, "deadline": problem.deadline, "arrival_tol": tol}
     kw = _solver_kwargs(solver)
     t0 = time.perf_counter()
+    too_slow = slowest_trip_error(problem.route)
+    if too_slow is not None:
+        raise InfeasiblePlanError(str(too_slow), max_time=problem.route.length / MIN_MEAN_SPEED)
     try:
         if is_closed_form(problem.vehicle):
             res = solve_thesis_type(
@@ -73,7 +91,21 @@ def solve_exact_problem(problem: Any, solver: Any) -> Any:
                 res = solve_general_refined(problem.route, problem.vehicle, **common, **kw)
     except InfeasibleError as err:
         raise InfeasiblePlanError(str(err)) from None
+    except SolveStopped as stop:
+        raise NoSolutionError(_no_plan_message(problem, solver, stop)) from None
     return to_plan(res, problem, solver, time.perf_counter() - t0)
+
+
+def _no_plan_message(problem: Any, solver: Any, stop: SolveStopped) -> str:
+    where = f"formulation 'exact' found no feasible plan for route {problem.route.name!r}"
+    if stop.status == "Interrupted by user":
+        return f"{where}: the solve was interrupted before the first plan"
+    limit = solver.time_limit
+    return (
+        f"{where} within the time limit {limit:g} s (time_limit, --solver-time-limit on the "
+        f"command line); it bounds the whole solve: give at least {max(10 * limit, 1.0):g} s, "
+        "or no limit"
+    )
 
 
 def to_plan(res: ExactResult, problem: Any, solver: Any, seconds: float) -> Any:
@@ -99,13 +131,18 @@ def to_plan(res: ExactResult, problem: Any, solver: Any, seconds: float) -> Any:
     model_batt = np.asarray(res.solution.battery, dtype=float)
     late = traj.arrival_time - route.trip_time
     status = "optimal" if res.solution.status == "Optimal" else res.solution.status.lower()
-    gap = 0.0
+    gap: float | None = 0.0
     if cell is not None:  # the certificate: MILP bound (cut model) against the plan
         gap = max(float(res.solution.mip_gap), float(res.notes.get("bound_gap", 0.0)))
         if status == "optimal" and gap > 1e-4 * (1 + 1e-9):
             status = "gap limit"
     if "slp" in res.notes:  # general vehicles: a fixed point of the linearisation
         status = "local optimum (sequential linearisation)"
+    if "stopped" in res.notes:  # cut short (time limit, interrupt): never optimal
+        status = str(res.notes["stopped"])
+        gap = res.notes.get("stopped_gap")
+        if gap is not None and not math.isfinite(gap):
+            gap = None
     tol = problem.extra.get("arrival_tol", ARRIVAL_TOL)
     notes = [
         "exact interval times by tangent cuts; arrival checked by the simulator "
@@ -159,18 +196,8 @@ def to_plan(res: ExactResult, problem: Any, solver: Any, seconds: float) -> Any:
         n_constraints=res.model_size[2],
         solver_options=solver.to_dict(),
         notes=tuple(notes),
-        extra=_jsonable(extra),
+        extra=json_ready(extra),
     )
-
-
-def _jsonable(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.generic):
-        return obj.item()
-    return obj
 
 
 def build_exact(problem: Any) -> BuiltModel:

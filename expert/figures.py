@@ -6,7 +6,8 @@ speed) and the exact motor speed at the nodes; (d) torque per segment; (e) cumul
 without efficiency (wheel) and with efficiency (model and exact battery), plus the wheel energy
 of the literature plan where given; (f) efficiency per segment: the model's cell and the exact
 effective efficiency. Where an exact-time plan is given (``exact=``, ``formulation="exact"``) its
-exact speed, time and battery energy are overlaid in green in (a), (b) and (e).
+exact speed, time and battery energy are overlaid in green in (a), (b) and (e). A plan whose
+exact replay stalls is titled ``failed (stalled at … m)``. The PNG is written atomically.
 """
 
 from __future__ import annotations
@@ -20,7 +21,14 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from expert.validate import Validation  # noqa: E402
+from limetime_env.cliutil import atomic_path  # noqa: E402
 from limetime_env.constants import MJ  # noqa: E402
+
+
+def headline(check: Validation) -> str:
+    """The verdict in a few words for titles and legends: ``ARRIVES 61.3 s LATE``, ``arrives
+    on time``, or ``failed (stalled at 1757.9 m)``."""
+    return check.failure or check.verdict().split(" (")[0]
 
 
 def six_panel(
@@ -32,14 +40,14 @@ def six_panel(
     """Draw the six panels of ``check.plan`` (and its exact replay) into a PNG at ``path``;
     ``literature`` adds its wheel energy to (e), ``exact`` an exact-time plan to (a), (b), (e)."""
     xs = None if exact is None else exact.plan.positions / 1000.0
-    x_label = "" if exact is None else f"exact-time plan ({exact.verdict().split(' (')[0]})"
+    x_label = "" if exact is None else f"exact-time plan ({headline(exact)})"
     plan, traj = check.plan, check.trajectory
     s = plan.positions / 1000.0
     seg = np.arange(plan.n)
     fig, ax = plt.subplots(3, 2, figsize=(11, 10), constrained_layout=True)
     fig.suptitle(
         f"{plan.route_name}: {plan.formulation} plan (map {plan.map_name or 'none'}) — "
-        f"{check.verdict().split(' (')[0]}"
+        f"{headline(check)}"
     )
     a = ax[0, 0]
     a.plot(s, check.exact_speed, "k-o", ms=3, label="exact (simulator)")
@@ -89,6 +97,9 @@ def six_panel(
     a.set(title="(f) efficiency", xlabel="segment", ylabel="efficiency [%]", ylim=(60, 100))
     a.legend(fontsize=8)
     path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    try:
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=110, format=path.suffix.lstrip(".") or "png")
+    finally:
+        plt.close(fig)
     return path

@@ -13,6 +13,9 @@ Other formulations (e.g. an exact-time one) reuse it: ``formulation`` names the 
 JSON (:meth:`Plan.save` / :meth:`Plan.load`): an object with ``"format": "limetime-plan/1"``,
 the scalar fields, arrays as lists, ``route`` in the route file format, ``vehicle`` as its
 dataclass fields, ``efficiency_map`` as its fields (or ``null``) and ``pwa`` as its tables.
+A number that does not exist (NaN, ±inf, e.g. an unknown gap or bound) is ``null``, so the file
+is strict JSON; :meth:`Plan.from_dict` reads ``null`` back as NaN. :meth:`Plan.save` writes
+atomically (a temporary file, then a rename).
 """
 
 from __future__ import annotations
@@ -29,9 +32,13 @@ import numpy as np
 from expert.pwa import PwaTables
 from limetime_env import EfficiencyMap, Route, Vehicle
 from limetime_env import _validate as check
+from limetime_env.cliutil import atomic_write_text
 from limetime_env.constants import MJ
 
 FORMAT = "limetime-plan/1"
+
+_FLOATS = ("comfort_weight", "energy_J", "comfort_J", "objective_J", "solve_time_s", "build_time_s")
+"""Scalar float fields (``null`` in JSON when not finite)."""
 
 _ARRAYS = (
     "forces",
@@ -257,7 +264,7 @@ class Plan:
 
     # ------------------------------------------------------------------ persistence
     def to_dict(self) -> dict[str, Any]:
-        """The JSON structure of the module docstring."""
+        """The JSON structure of the module docstring (non-finite numbers as ``None``)."""
         out: dict[str, Any] = {"format": FORMAT}
         for f in dataclasses.fields(self):
             val = getattr(self, f.name)
@@ -270,18 +277,19 @@ class Plan:
             elif f.name == "pwa":
                 out[f.name] = val.to_dict()
             elif isinstance(val, np.ndarray):
-                out[f.name] = val.tolist()
+                out[f.name] = check.json_ready(val)
             elif f.name == "notes":
                 out[f.name] = list(val)
             elif f.name == "mip_gap":
                 out[f.name] = None if val is None or not math.isfinite(val) else float(val)
             else:
-                out[f.name] = val
+                out[f.name] = check.json_ready(val)
         return out
 
     def save(self, path: str | Path) -> None:
-        """Write the plan as JSON."""
-        Path(path).write_text(json.dumps(self.to_dict(), indent=1, allow_nan=False) + "\n")
+        """Write the plan as JSON, atomically (an existing file is replaced only when the new
+        one is complete)."""
+        atomic_write_text(Path(path), json.dumps(self.to_dict(), indent=1, allow_nan=False) + "\n")
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], source: str = "plan") -> Plan:
@@ -293,6 +301,9 @@ class Plan:
         if missing:
             raise ValueError(f"{source}: missing keys {missing}")
         kw = {k: data[k] for k in names if k in data}
+        for name in _FLOATS:  # null: a number that did not exist
+            if name in kw and kw[name] is None:
+                kw[name] = math.nan
         kw["route"] = Route.from_dict(data["route"], source=f"{source}: route")
         kw["vehicle"] = _vehicle_from_dict(data["vehicle"])
         emap = data["efficiency_map"]

@@ -23,6 +23,7 @@ import numpy as np
 
 from expert.pwa import PwaTables, fit_pwa, thesis_pwa
 from limetime_env import EfficiencyMap, Route, Vehicle, resolve_route
+from limetime_env.cliutil import show
 from limetime_env.constants import COMFORT_LAMBDA
 from limetime_env.physics import interval_coefficients
 
@@ -250,6 +251,14 @@ def _resolve_map(emap: EfficiencyMap | str | Path | None) -> EfficiencyMap | Non
     return EfficiencyMap.load(emap)
 
 
+def _number(option: str, value: Any, unit: str) -> float:
+    """``float(value)``, or a ValueError naming the option (the route checks the range)."""
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{option} must be a number [{unit}], got {show(value)}") from None
+
+
 def make_problem(
     route: Route | str | Path,
     vehicle: Vehicle | str | None = None,
@@ -264,12 +273,13 @@ def make_problem(
         raise ValueError(f"unknown solve options {unknown}; valid options: {sorted(valid)}")
     rt = resolve_route(route)
     changes: dict[str, Any] = {}
-    if options.get("trip_time") is not None:
-        changes["trip_time"] = float(options["trip_time"])
-    if options.get("v0") is not None:
-        changes["v_start"] = float(options["v0"])
-    if options.get("v_end") is not None:
-        changes["v_end"] = float(options["v_end"])
+    for option, name, unit in (
+        ("trip_time", "trip_time", "s"),
+        ("v0", "v_start", "m/s"),
+        ("v_end", "v_end", "m/s"),
+    ):
+        if options.get(option) is not None:
+            changes[name] = _number(option, options[option], unit)
     if changes:
         rt = rt.replace(**changes)
     veh = _resolve_vehicle(vehicle)

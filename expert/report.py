@@ -12,14 +12,30 @@ per route.
 Keys of :func:`run_case_study`'s result: ``(route, formulation)`` with formulation one of
 ``literature``, ``limetime``, ``limetime-literal``, :data:`EXACT` (``exact`` without map) and
 :data:`EXACT_MAP` (``exact`` with the Table 9 map).
+
+The output folder (:func:`reproduce`)::
+
+    reproduce.json          what was asked, a run id and whether the run is complete
+    plans/route-<i>-<formulation>.json   each plan as soon as it is solved (atomically)
+    route-<i>.png           six-panel figures;  report.md  the report (both at the end)
+
+An interrupted run keeps its finished plans; :func:`reproduce` into the same folder continues
+it (solving only what is missing). A folder holding anything else — a finished run, other
+files — is refused unless ``overwrite=True``, which solves everything again and replaces
+files, never deleting any.
 """
 
 from __future__ import annotations
 
 import datetime as _dt
+import json
+import math
 import os
+import uuid
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import highspy
 import numpy as np
@@ -31,6 +47,8 @@ from expert.solver import solve
 from expert.validate import ARRIVAL_TOL, Validation, validate
 from limetime_env import Route
 from limetime_env import thesis_data as td
+from limetime_env._validate import json_ready
+from limetime_env.cliutil import UsageError, atomic_write_text, output_dir, show
 
 MAP = "thesis-table9"
 
@@ -43,6 +61,15 @@ EXACT_MAP = "exact+map"
 _THESIS_TWIN = {EXACT: "literature", EXACT_MAP: "limetime"}
 """The thesis-model plan each exact plan is compared with (same map, same objective form)."""
 
+MANIFEST = "reproduce.json"
+"""The run record in an output folder: what was asked, the run id, whether it is complete."""
+
+PLANS = "plans"
+"""Sub-folder of the plans kept as they finish."""
+
+_MANIFEST_FORMAT = "limetime-reproduce/1"
+_PIECE_FORMAT = "limetime-reproduce-plan/1"
+
 
 @dataclass(frozen=True)
 class Run:
@@ -54,29 +81,61 @@ class Run:
     check: Validation
 
 
+def case_study_jobs(
+    routes: list[int], *, literal: bool = True, exact: bool = True
+) -> list[tuple[int, str]]:
+    """The ``(route, formulation key)`` pairs of the case study, in solving order."""
+    jobs = [(i, "literature") for i in routes] + [(i, "limetime") for i in routes]
+    if literal:
+        jobs += [(i, "limetime-literal") for i in routes]
+    if exact:
+        jobs += [(i, EXACT) for i in routes] + [(i, EXACT_MAP) for i in routes]
+    return jobs
+
+
+def _job_setup(key: str, time_limit: float | None) -> tuple[str, str | None, float | None]:
+    """Formulation, map and time limit of a case-study key (only map solves get the limit)."""
+    form = "exact" if key in (EXACT, EXACT_MAP) else key
+    emap = None if key in ("literature", EXACT) else MAP
+    return form, emap, None if emap is None else time_limit
+
+
+def solve_job(route: int, key: str, *, time_limit: float | None = 60.0) -> Run:
+    """Solve and validate one (route, formulation key) of the case study."""
+    form, emap, limit = _job_setup(key, time_limit)
+    opts = {"threads": 1} | ({"time_limit": limit} if limit else {})
+    plan = solve(f"thesis-{route}", efficiency_map=emap, formulation=form, **opts)
+    return Run(route, key, plan, validate(plan))
+
+
 def run_case_study(
     routes: list[int],
     *,
     time_limit: float | None = 60.0,
     literal: bool = True,
     exact: bool = True,
+    done: dict[tuple[int, str], Run] | None = None,
+    on_run: Callable[[Run], None] | None = None,
+    progress: bool = True,
 ) -> dict[tuple[int, str], Run]:
-    """Solve and validate every (route, formulation), with a progress bar (keys: module
-    docstring)."""
-    jobs = [(i, "literature") for i in routes] + [(i, "limetime") for i in routes]
-    if literal:
-        jobs += [(i, "limetime-literal") for i in routes]
-    if exact:
-        jobs += [(i, EXACT) for i in routes] + [(i, EXACT_MAP) for i in routes]
-    out: dict[tuple[int, str], Run] = {}
-    for i, key in tqdm(jobs, desc="reproduce", unit="plan"):
-        form = "exact" if key in (EXACT, EXACT_MAP) else key
-        emap = None if key in ("literature", EXACT) else MAP
-        limit = None if emap is None else time_limit
-        opts = {"threads": 1} | ({"time_limit": limit} if limit else {})
-        plan = solve(f"thesis-{i}", efficiency_map=emap, formulation=form, **opts)
-        out[(i, key)] = Run(i, key, plan, validate(plan))
-    return out
+    """Solve and validate every (route, formulation) (keys: module docstring), with a
+    progress bar on stderr naming the plan being solved. Runs in ``done`` are taken as they
+    are; ``on_run`` is called with each new run as soon as it is validated."""
+    done = done or {}
+    jobs = case_study_jobs(routes, literal=literal, exact=exact)
+    out = {job: done[job] for job in jobs if job in done}
+    todo = [job for job in jobs if job not in out]
+    with tqdm(
+        total=len(jobs), initial=len(out), desc="reproduce", unit="plan", disable=not progress
+    ) as bar:
+        for i, key in todo:
+            bar.set_postfix_str(f"route {i} {key}")
+            run = solve_job(i, key, time_limit=time_limit)
+            out[(i, key)] = run
+            if on_run is not None:
+                on_run(run)
+            bar.update()
+    return {job: out[job] for job in jobs}
 
 
 def eq7_objective(plan: Plan) -> float:
@@ -88,7 +147,18 @@ def eq7_objective(plan: Plan) -> float:
 
 
 def _flag(plan: Plan) -> str:
-    return "" if plan.optimal else f" ({plan.status}, gap {100 * (plan.mip_gap or 0):.2g} %)"
+    if plan.optimal:
+        return ""
+    gap = "unknown" if plan.mip_gap is None else f"{100 * plan.mip_gap:.2g} %"
+    return f" ({plan.status}, gap {gap})"
+
+
+def _exact(check: Validation, value: float, spec: str) -> str:
+    """An exact-replay number formatted by ``spec``; ``failed (stalled at … m)`` for a
+    failed trip, whose arrival and energy do not exist."""
+    if check.failed:
+        return str(check.failure)
+    return format(value, spec)
 
 
 def _status(plan: Plan) -> str:
@@ -230,8 +300,9 @@ def render(runs: dict[tuple[int, str], Run], routes: list[int], figures: dict[in
         c, p = run.check, run.plan
         verdict = c.verdict().split(" (")[0]
         L.append(
-            f"| {i} | {form} | {p.status} | {c.predicted_arrival:.2f} | {c.exact_arrival:.2f} | "
-            f"{c.lateness:+.2f} | {c.model_energy / 1e6:.2f} | {c.exact_energy / 1e6:.2f} | "
+            f"| {i} | {form} | {p.status} | {c.predicted_arrival:.2f} | "
+            f"{_exact(c, c.exact_arrival, '.2f')} | {_exact(c, c.lateness, '+.2f')} | "
+            f"{c.model_energy / 1e6:.2f} | {_exact(c, c.exact_energy / 1e6, '.2f')} | "
             f"**{verdict}** |"
         )
     if any(k in (EXACT, EXACT_MAP) for _, k in runs):
@@ -257,7 +328,8 @@ def _exact_section(runs: dict[tuple[int, str], Run], routes: list[int]) -> list[
         "## Exact-time expert (plans true under the exact dynamics)",
         "",
         '`formulation="exact"` (issue 5): the exact interval time `T_i(E_i, E_{i+1})` by '
-        "tangent cuts until the **simulator's** arrival meets the deadline (tolerance 0.05 s), "
+        "tangent cuts until the **simulator's** arrival meets the deadline (tolerance "
+        f"{ARRIVAL_TOL:g} s), "
         "the same exact energy recursion, objective and λ = 500 as the thesis's plans; with the "
         "map one cell per interval with RPM bounds as kinetic-energy bounds, intervals crossing "
         "an RPM column edge split until the model–simulator battery energy discrepancy is "
@@ -278,7 +350,8 @@ def _exact_section(runs: dict[tuple[int, str], Run], routes: list[int]) -> list[
             L.append(
                 f"| {i} | {p.map_name or 'none'} | {_status(p)} | "
                 f"{p.objective_MJ:.2f} | {p.energy_MJ:.2f} | {p.comfort_MJ:.2f} | "
-                f"{c.exact_arrival:.2f} | {c.lateness:+.3f} | {disc_s} | {p.n} | "
+                f"{_exact(c, c.exact_arrival, '.2f')} | {_exact(c, c.lateness, '+.3f')} | "
+                f"{disc_s} | {p.n} | "
                 f"{p.solve_time_s:.2f} |"
             )
     pairs = [
@@ -313,6 +386,13 @@ def _exact_section(runs: dict[tuple[int, str], Run], routes: list[int]) -> list[
             if (i, key) not in runs or (i, twin) not in runs:
                 continue
             ex, th = runs[(i, key)], runs[(i, twin)]
+            if ex.check.failed or th.check.failed:
+                L.append(
+                    f"| {i} | {ex.plan.map_name or 'none'} | {twin} | "
+                    f"{_exact(th.check, th.check.exact_arrival, '.2f')} | — | — | "
+                    f"{_exact(ex.check, ex.check.exact_arrival, '.2f')} | — | — | — | — |"
+                )
+                continue
             e_ex, e_th = ex.check.exact_energy / 1e6, th.check.exact_energy / 1e6
             o_th = e_th + th.plan.comfort_MJ
             late = (
@@ -335,6 +415,94 @@ def _exact_section(runs: dict[tuple[int, str], Run], routes: list[int]) -> list[
     return L
 
 
+def check_out(
+    out: str | os.PathLike[str], *, overwrite: bool = False, option: str = "out"
+) -> dict[str, Any] | None:
+    """Check the output folder of :func:`reproduce` before any work: not a file, writable, and
+    empty, absent or holding an unfinished run (module docstring) unless ``overwrite``.
+
+    Returns:
+        The run record (:data:`MANIFEST`) of the unfinished run to continue, else ``None``.
+
+    Raises:
+        UsageError: Naming ``option``, the folder and what to do.
+    """
+    folder = output_dir(out, option=option, overwrite=True)
+    if not folder.is_dir() or not any(folder.iterdir()):
+        return None
+    manifest = _read_manifest(folder)
+    if overwrite:
+        return None
+    if manifest is not None and not manifest.get("complete"):
+        return manifest
+    what = (
+        "holds a finished reproduce run"
+        if manifest is not None
+        else "exists and is not empty (and holds no unfinished reproduce run to continue)"
+    )
+    raise UsageError(
+        f"{option} {out}: folder {what}; pass --overwrite to replace its files or choose "
+        "another folder"
+    )
+
+
+def _read_manifest(folder: Path) -> dict[str, Any] | None:
+    try:
+        data = json.loads((folder / MANIFEST).read_text())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(data, dict) or data.get("format") != _MANIFEST_FORMAT:
+        return None
+    return data
+
+
+def _write_manifest(folder: Path, record: dict[str, Any]) -> None:
+    atomic_write_text(folder / MANIFEST, json.dumps(json_ready(record), indent=1) + "\n")
+
+
+def _piece_path(folder: Path, route: int, key: str) -> Path:
+    return folder / PLANS / f"route-{route}-{key.replace('+', '-')}.json"
+
+
+def _save_piece(folder: Path, run_id: str, run: Run, time_limit: float | None) -> None:
+    """Keep a finished plan (atomically), tagged with the run and its time limit."""
+    _, _, limit = _job_setup(run.formulation, time_limit)
+    piece = {
+        "format": _PIECE_FORMAT,
+        "run_id": run_id,
+        "route": run.route,
+        "key": run.formulation,
+        "time_limit": limit,
+        "plan": run.plan.to_dict(),
+    }
+    text = json.dumps(json_ready(piece), allow_nan=False)
+    atomic_write_text(_piece_path(folder, run.route, run.formulation), text + "\n")
+
+
+def _load_pieces(
+    folder: Path, run_id: str, jobs: list[tuple[int, str]], time_limit: float | None
+) -> dict[tuple[int, str], Run]:
+    """The plans this run already finished (same run id and time limit); a piece that cannot
+    be read is solved again."""
+    out: dict[tuple[int, str], Run] = {}
+    for i, key in jobs:
+        path = _piece_path(folder, i, key)
+        try:
+            data = json.loads(path.read_text())
+            if (data.get("format"), data.get("run_id"), data.get("route"), data.get("key")) != (
+                _PIECE_FORMAT,
+                run_id,
+                i,
+                key,
+            ) or data.get("time_limit") != _job_setup(key, time_limit)[2]:
+                continue
+            plan = Plan.from_dict(data["plan"], source=str(path))
+        except (OSError, ValueError, KeyError, TypeError):
+            continue
+        out[(i, key)] = Run(i, key, plan, validate(plan))
+    return out
+
+
 def reproduce(
     out: str | Path,
     *,
@@ -343,15 +511,54 @@ def reproduce(
     literal: bool = True,
     exact: bool = True,
     figures: bool = True,
+    overwrite: bool = False,
+    progress: bool = True,
 ) -> Path:
-    """Run the case study and write ``out/report.md`` (and the figures); returns the path."""
-    routes = routes or [1, 2, 3, 4, 5, 6]
+    """Run the case study and write ``out/report.md`` (and the figures); returns the path.
+
+    Each plan is kept in ``out/plans`` as soon as it is solved. Into the folder of an
+    interrupted run this continues it, solving only the plans it lacks; any other non-empty
+    folder needs ``overwrite=True`` (module docstring).
+
+    Raises:
+        ValueError: Unknown routes, a time limit that is not positive, or an output folder
+            that is a file, not writable or holds other work (:func:`check_out`).
+    """
+    routes = list(routes or [1, 2, 3, 4, 5, 6])
     bad = [i for i in routes if i not in td.ROUTE_TABLE]
     if bad:
-        raise ValueError(f"thesis routes are 1..6, got {bad}")
+        raise ValueError(
+            f"routes: thesis routes are {min(td.ROUTE_TABLE)}..{max(td.ROUTE_TABLE)}, got "
+            f"{', '.join(show(i) for i in bad)}"
+        )
+    if time_limit is not None and not (math.isfinite(time_limit) and time_limit > 0):
+        raise ValueError(f"time_limit must be a positive number of seconds, got {show(time_limit)}")
     folder = Path(out)
+    resume = check_out(folder, overwrite=overwrite)
     folder.mkdir(parents=True, exist_ok=True)
-    runs = run_case_study(routes, time_limit=time_limit, literal=literal, exact=exact)
+    run_id = str(resume["run_id"]) if resume and "run_id" in resume else uuid.uuid4().hex
+    record: dict[str, Any] = {
+        "format": _MANIFEST_FORMAT,
+        "run_id": run_id,
+        "complete": False,
+        "routes": routes,
+        "time_limit": time_limit,
+        "literal": literal,
+        "exact": exact,
+        "figures": figures,
+    }
+    _write_manifest(folder, record)
+    jobs = case_study_jobs(routes, literal=literal, exact=exact)
+    done = _load_pieces(folder, run_id, jobs, time_limit) if resume else {}
+    runs = run_case_study(
+        routes,
+        time_limit=time_limit,
+        literal=literal,
+        exact=exact,
+        done=done,
+        on_run=lambda run: _save_piece(folder, run_id, run, time_limit),
+        progress=progress,
+    )
     figs: dict[int, str] = {}
     if figures:
         for i in routes:
@@ -364,6 +571,6 @@ def reproduce(
                 exact=None if twin is None else twin.check,
             )
             figs[i] = name
-    path = folder / "report.md"
-    path.write_text(render(runs, routes, figs))
+    path = atomic_write_text(folder / "report.md", render(runs, routes, figs))
+    _write_manifest(folder, record | {"complete": True})
     return path

@@ -6,6 +6,12 @@ decoded solution into a plan. An infeasible instance raises
 :class:`~expert.errors.InfeasiblePlanError`, whose message states the route's minimum running
 time under the same time model (a min-time solve) when the deadline is the reason, or the
 conflicting constraints from HiGHS's irreducible infeasible subset otherwise.
+
+A plan that stands still (kinetic energy 0 at both nodes of an interval, which the PWA time
+model counts as moving at its lowest speed ``g(0)``) is never returned: under the exact
+dynamics such a train never arrives. It is the model's answer only when the deadline is at or
+beyond the longest running time the PWA model can represent (``deadline="max"`` with a very
+late deadline), and :func:`standstill_error` says so with that time.
 """
 
 from __future__ import annotations
@@ -37,6 +43,9 @@ root restarts took most of the run time (literature route 2: 1.3 s → 0.2 s) wi
 
 TIME_TOL = 1e-6
 """Relative tolerance when comparing a deadline with the minimum/maximum running time."""
+
+STANDSTILL_E = 1e-9
+"""Kinetic energy per unit mass [J/kg] at or below which a node counts as standing still."""
 
 _MS = highspy.HighsModelStatus
 
@@ -234,7 +243,42 @@ def solve_problem(spec: Formulation, problem: Problem, solver: SolverOptions) ->
             f"HiGHS found no feasible {spec.name} plan for route {problem.route.name!r}{limit} "
             f"(status: {run.status}); raise time_limit or relax the problem"
         )
+    still = standstill_intervals(built.decode(run.x).E)
+    if still.size:
+        raise standstill_error(spec, problem, solver, int(still[0]))
     return assemble_plan(spec.name, problem, built, run, build_s, solver)
+
+
+def standstill_intervals(E: np.ndarray) -> np.ndarray:
+    """Intervals whose two nodes both stand still (``E ≤`` :data:`STANDSTILL_E`)."""
+    rest = np.asarray(E, dtype=float) <= STANDSTILL_E
+    return np.flatnonzero(rest[:-1] & rest[1:])
+
+
+def standstill_error(
+    spec: Formulation, problem: Problem, solver: SolverOptions, interval: int
+) -> InfeasiblePlanError:
+    """The error for a plan that stands still from ``interval`` on: the deadline and the
+    longest running time the PWA time model can represent on the route."""
+    bounds = spec.time_bounds or time_bounds
+    try:
+        t_min, t_max = bounds(problem.replace(deadline="equal"), solver)
+    except InfeasiblePlanError as err:
+        return err
+    T, name = problem.trip_time, problem.route.name
+    g0 = float(problem.pwa.speed(np.zeros(1), np.zeros(1, dtype=int))[0])
+    at = float(problem.route.positions[interval])
+    longest = "unknown" if t_max is None else f"{t_max:.2f} s"
+    return InfeasiblePlanError(
+        f"deadline {T:g} s (deadline={problem.deadline!r}): the {spec.name} plan of route "
+        f"{name!r} stands still from {at:.0f} m on (kinetic energy 0 at consecutive nodes, "
+        f"which the {problem.pwa.name} PWA time model counts as moving at {g0:.2f} m/s) and "
+        f"would never arrive; that model can represent running times of at most {longest} on "
+        "this route, and only a deadline below it gives a moving plan: choose a trip time "
+        f"below {longest} (formulation 'exact' times slower trips exactly)",
+        min_time=t_min,
+        max_time=t_max,
+    )
 
 
 WARM_START_ROUNDS = 2
@@ -435,7 +479,8 @@ def diagnose_infeasible(
         return InfeasiblePlanError(
             f"deadline {T:g} s is above the longest running time {t_max:.2f} s that "
             f"{model_name} can represent on route {name!r} with t_N = T_max "
-            "(deadline='equal'); use deadline='max' or a trip time of at most "
+            "(deadline='equal'; with deadline='max' its slowest plan stands still); use a trip "
+            "time of at most "
             f"{math.floor(t_max * 100) / 100:.2f} s",
             min_time=t_min,
             max_time=t_max,

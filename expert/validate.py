@@ -13,7 +13,9 @@ For the thesis vehicle the recursion in the MILP is exact, so the exact node spe
 model's; the errors are in time (the PWA of ``1/(2√(2E))`` underestimates it: at ``E = 145``
 Table 7 gives 0.0235 s/m where the truth is 0.0294) and in energy (cells from the PWA RPM).
 :meth:`Validation.summary` starts with a verdict line — ``ARRIVES 61.3 s LATE`` — that a
-reader cannot miss.
+reader cannot miss; it states the on-time tolerance :data:`ARRIVAL_TOL`. A plan whose exact
+replay stalls is a failed trip: it has no arrival time and no trip energy, so the reports show
+``failed (stalled at 1757.9 m)`` and :meth:`Validation.to_dict` gives ``null`` for them.
 """
 
 from __future__ import annotations
@@ -29,7 +31,11 @@ from limetime_env.constants import MJ
 from limetime_env.simulator import Trajectory, simulate
 
 ARRIVAL_TOL = 0.05
-"""Arrival within this many seconds of the deadline counts as on time [s]."""
+"""Arrival within this many seconds of the deadline counts as on time [s]: the one tolerance of
+every expert verdict (the exact formulation's cut loop stops at the same tolerance)."""
+
+TRIP_STATUSES = ("on time", "late", "early", "stalled")
+"""Values of :attr:`Validation.trip_status`."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -67,10 +73,12 @@ class Validation:
 
     def table12(self) -> tuple[float, float, float]:
         """Thesis Table 12: mean node speed ``√(2E)``, mean PWA speed [m/s], difference [%]
-        (``100 (exact − PWA)/exact``; means over all N+1 nodes, standstill included)."""
+        (``100 (exact − PWA)/exact``; means over all N+1 nodes, standstill included; the
+        difference is NaN for a plan that never moves)."""
         exact = float(np.mean(self.model_speed))
         pwa = float(np.mean(self.pwa_speed))
-        return exact, pwa, 100.0 * (exact - pwa) / exact
+        diff = 100.0 * (exact - pwa) / exact if exact > 1e-6 else math.nan  # a standing train
+        return exact, pwa, diff
 
     # ------------------------------------------------------------------ time
     @property
@@ -123,6 +131,32 @@ class Validation:
             return False
         return not (self.plan.deadline == "equal" and self.lateness < -ARRIVAL_TOL)
 
+    @property
+    def trip_status(self) -> str:
+        """``"stalled"`` (never arrives), ``"late"``, ``"early"`` (before an ``equal``
+        deadline) or ``"on time"``; within :data:`ARRIVAL_TOL`."""
+        if self.trajectory.stalled or not math.isfinite(self.exact_arrival):
+            return "stalled"
+        if self.lateness > ARRIVAL_TOL:
+            return "late"
+        if self.plan.deadline == "equal" and self.lateness < -ARRIVAL_TOL:
+            return "early"
+        return "on time"
+
+    @property
+    def failed(self) -> bool:
+        """The exact replay never reaches the end of the route (a stall)."""
+        return self.trip_status == "stalled"
+
+    @property
+    def failure(self) -> str | None:
+        """``failed (stalled at 1757.9 m)`` for a failed trip (what the reports print in place
+        of its arrival and energy), else ``None``."""
+        if not self.failed:
+            return None
+        where = self.trajectory.stall_position
+        return "failed (stalled)" if where is None else f"failed (stalled at {where:.1f} m)"
+
     # ------------------------------------------------------------------ energy
     @property
     def exact_battery_energy(self) -> np.ndarray:
@@ -136,7 +170,7 @@ class Validation:
 
     @property
     def exact_energy(self) -> float:
-        """Exact battery energy [J]."""
+        """Exact battery energy [J] (up to the stall for a failed trip: not a trip energy)."""
         return self.trajectory.total_battery_energy
 
     @property
@@ -146,16 +180,18 @@ class Validation:
 
     # ------------------------------------------------------------------ reports
     def verdict(self) -> str:
-        """One line about the arrival, in capitals when the plan fails under exact dynamics."""
+        """One line about the arrival, in capitals when the plan fails under exact dynamics;
+        it states the deadline and the on-time tolerance :data:`ARRIVAL_TOL`."""
         traj, T = self.trajectory, self.plan.trip_time
-        if traj.stalled:
+        if self.failed:
+            where = "" if traj.stall_interval is None else f" in interval {traj.stall_interval}"
             return (
-                f"STALLS in interval {traj.stall_interval} at {traj.stall_position:.1f} m: "
-                "NEVER ARRIVES under the exact dynamics"
+                f"FAILED {self.failure.removeprefix('failed ')}: NEVER ARRIVES under the exact "
+                f"dynamics (stops{where}; deadline {T:g} s)"
             )
         lead = (
-            f"(exact arrival {self.exact_arrival:.2f} s, deadline {T:g} s, model predicted "
-            f"{self.predicted_arrival:.2f} s)"
+            f"(exact arrival {self.exact_arrival:.2f} s, deadline {T:g} s, tolerance "
+            f"{ARRIVAL_TOL:g} s, model predicted {self.predicted_arrival:.2f} s)"
         )
         if self.lateness > ARRIVAL_TOL:
             return f"ARRIVES {self.lateness:.1f} s LATE {lead}"
@@ -166,42 +202,66 @@ class Validation:
         return f"arrives on time {lead}"
 
     def summary(self) -> str:
-        """Verdict, speed, time and energy comparison in a few lines."""
+        """Verdict, speed, time and energy comparison in a few lines; a failed trip shows
+        :attr:`failure` where its arrival and energy would be."""
         exact, pwa, diff = self.table12()
-        v_err = np.nanmax(np.abs(self.speed_error)) if self.exact_speed.size else math.nan
-        dt = self.model_interval_time - self.exact_interval_time
+        finite = np.isfinite(self.speed_error)
+        v_err = float(np.max(np.abs(self.speed_error[finite]))) if finite.any() else math.nan
+        plan_line = f"plan: {self.plan.formulation} on {self.plan.route_name}, "
+        if self.failed:
+            plan_line += (
+                f"solver: {self.plan.status_line} for its model, but the plan FAILS under the "
+                "exact dynamics"
+            )
+            time_line = (
+                f"time: exact arrival {self.failure}; model predicted "
+                f"{self.predicted_arrival:.2f} s"
+            )
+            energy = f"exact {self.failure}"
+        else:
+            plan_line += self.plan.status_line
+            dt = self.model_interval_time - self.exact_interval_time
+            time_line = (
+                f"time: model - exact per interval from {np.min(dt):+.2f} to "
+                f"{np.max(dt):+.2f} s; arrival error {self.arrival_error:+.2f} s"
+            )
+            energy = (
+                f"exact {self.exact_energy / MJ:.3f} MJ ({_fmt(self._energy_diff_pct(), '+.2f')} %)"
+            )
         lines = [
             self.verdict(),
-            f"plan: {self.plan.formulation} on {self.plan.route_name}, {self.plan.status_line}",
-            f"time: model - exact per interval from {np.nanmin(dt):+.2f} to {np.nanmax(dt):+.2f} s;"
-            f" arrival error {self.arrival_error:+.2f} s",
+            plan_line,
+            time_line,
             f"speed (Table 12): mean sqrt(2E) {exact:.2f} m/s, mean PWA {pwa:.2f} m/s, "
-            f"difference {diff:.2f} %; max |model - exact| node speed {v_err:.2e} m/s",
-            f"battery energy: model {self.model_energy / MJ:.3f} MJ, exact "
-            f"{self.exact_energy / MJ:.3f} MJ ({self._energy_diff_pct():+.2f} %)",
+            f"difference {_fmt(diff, '.2f')} %; max |model - exact| node speed "
+            f"{_fmt(v_err, '.2e')} m/s",
+            f"battery energy: model {self.model_energy / MJ:.3f} MJ, {energy}",
         ]
         if self.trajectory.overspeed:
             lines.append(f"OVERSPEED in intervals {list(self.trajectory.overspeed_intervals)}")
         return "\n".join(lines)
 
     def _energy_diff_pct(self) -> float:
-        if self.exact_energy == 0:
+        if self.exact_energy == 0 or self.failed:
             return math.nan
         return 100.0 * (self.model_energy - self.exact_energy) / abs(self.exact_energy)
 
     def table(self) -> str:
-        """Per-interval comparison table, then :meth:`summary`."""
+        """Per-interval comparison table, then :meth:`summary` (``—`` after a stall)."""
         head = (
             f"{'i':>3} {'v exact':>8} {'v model':>8} {'v PWA':>7} {'dt exact':>9} "
             f"{'dt model':>9} {'batt exact MJ':>13} {'batt model MJ':>13}"
         )
         lines = [head, "-" * len(head)]
+        stall = self.trajectory.stall_interval
         for i in range(self.plan.n):
+            after = stall is not None and i >= stall
+            batt = math.nan if after else self.exact_battery_energy[i] / MJ
             lines.append(
-                f"{i:>3} {self.exact_speed[i + 1]:>8.3f} {self.model_speed[i + 1]:>8.3f} "
-                f"{self.pwa_speed[i + 1]:>7.2f} {self.exact_interval_time[i]:>9.2f} "
-                f"{self.model_interval_time[i]:>9.2f} "
-                f"{self.exact_battery_energy[i] / MJ:>13.3f} "
+                f"{i:>3} {_fmt(self.exact_speed[i + 1], '>8.3f')} "
+                f"{self.model_speed[i + 1]:>8.3f} {self.pwa_speed[i + 1]:>7.2f} "
+                f"{_fmt(self.exact_interval_time[i], '>9.2f')} "
+                f"{self.model_interval_time[i]:>9.2f} {_fmt(batt, '>13.3f')} "
                 f"{self.model_battery_energy[i] / MJ:>13.3f}"
             )
         lines.append("-" * len(head))
@@ -209,26 +269,43 @@ class Validation:
         return "\n".join(lines)
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready totals and per-node/interval arrays."""
+        """JSON-ready totals and per-node/interval arrays: no NaN or infinity anywhere; a
+        value that does not exist (the arrival and energy of a failed trip) is ``None``."""
         exact, pwa, diff = self.table12()
         return {
             "verdict": self.verdict(),
+            "trip_status": self.trip_status,
             "on_time": self.on_time,
+            "arrival_tol_s": ARRIVAL_TOL,
             "exact_arrival_s": _num(self.exact_arrival),
-            "predicted_arrival_s": self.predicted_arrival,
+            "predicted_arrival_s": _num(self.predicted_arrival),
             "arrival_error_s": _num(self.arrival_error),
-            "exact_energy_MJ": self.exact_energy / MJ,
-            "model_energy_MJ": self.model_energy / MJ,
-            "table12": {"exact_mps": exact, "pwa_mps": pwa, "difference_pct": diff},
+            "exact_energy_MJ": None if self.failed else _num(self.exact_energy / MJ),
+            "model_energy_MJ": _num(self.model_energy / MJ),
+            "table12": {
+                "exact_mps": _num(exact),
+                "pwa_mps": _num(pwa),
+                "difference_pct": _num(diff),
+            },
             "stalled": self.trajectory.stalled,
+            "stall_position_m": _num(self.trajectory.stall_position),
             "overspeed": self.trajectory.overspeed,
             "exact_speeds_mps": [_num(v) for v in self.exact_speed],
             "exact_times_s": [_num(t) for t in self.exact_time],
         }
 
 
-def _num(x: float) -> float | None:
-    return float(x) if math.isfinite(x) else None
+def _fmt(x: float, spec: str) -> str:
+    """``x`` formatted by ``spec``, or ``—`` (same width) where it does not exist (NaN)."""
+    if x is not None and math.isfinite(x):
+        return format(x, spec)
+    width = "".join(c for c in spec.split(".")[0] if c.isdigit())
+    return format("—", f">{width}" if width else "")
+
+
+def _num(x: float | None) -> float | None:
+    """``x`` as a plain float, ``None`` where it does not exist (``None``, NaN, ±inf)."""
+    return None if x is None or not math.isfinite(x) else float(x)
 
 
 def validate(plan: Plan) -> Validation:

@@ -132,7 +132,9 @@ def interval_time(
             a = root
             a_eta = a * eta
             t = s / a - 2.0 * np.log1p(dy / (y0 + a)) / a_eta
-            logdiff = positive & (y1 < y0) & (a < 0.5 * y0)
+            # (y1 at the terminal speed a within rounding: the first form, as in
+            # limetime_env.dynamics.interval_time)
+            logdiff = positive & (y1 < y0) & (a < 0.5 * y0) & (y1 > a * (1.0 + 1e-12))
             if logdiff.any():  # rare: evaluated for those trains only
                 k = np.flatnonzero(logdiff)
                 ak, ae = a[k], a_eta[k]

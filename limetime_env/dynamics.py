@@ -100,7 +100,10 @@ def interval_time(y0: float, y1: float, b: float, eta: float, s: float) -> float
     e_inf = -b / eta
     if e_inf > 0.0:
         a = math.sqrt(2.0 * e_inf)
-        if y1 >= y0 or a >= 0.5 * y0:
+        if y1 >= y0 or a >= 0.5 * y0 or y1 <= a * (1.0 + 1e-12):
+            # the last case: decelerated to the terminal speed a within rounding (a long
+            # interval); s/a dominates, so the first form has no cancellation there, while
+            # the second would take log1p(−1)
             return s / a - 2.0 * math.log1p((y1 - y0) / (y0 + a)) / (a * eta)
         return (math.log1p(-2.0 * a / (y1 + a)) - math.log1p(-2.0 * a / (y0 + a))) / (a * eta)
     c = math.sqrt(-2.0 * e_inf)

@@ -61,14 +61,15 @@ class EfficiencyMap:
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
+        check.text("EfficiencyMap.name", self.name)
         trq = check.strictly_increasing("EfficiencyMap.torque_edges", self.torque_edges)
         rpm = check.strictly_increasing("EfficiencyMap.rpm_edges", self.rpm_edges)
         if rpm[0] < 0:
-            raise ValueError(f"EfficiencyMap.rpm_edges[0] must be >= 0, got {rpm[0]!r}")
+            raise ValueError(f"EfficiencyMap.rpm_edges[0] must be >= 0, got {rpm[0]:g}")
         for a in range(len(trq) - 1):
             if trq[a] < 0 < trq[a + 1]:
                 raise ValueError(
-                    f"EfficiencyMap torque row {a} [{trq[a]}, {trq[a + 1]}) straddles zero; "
+                    f"EfficiencyMap torque row {a} [{trq[a]:g}, {trq[a + 1]:g}) straddles zero; "
                     "split it at 0 so that regeneration and traction rows are separate"
                 )
         table = check.finite_array("EfficiencyMap.efficiency", self.efficiency, ndim=2)
@@ -82,7 +83,7 @@ class EfficiencyMap:
         if bad.any():
             a, b = (int(i) for i in np.argwhere(bad)[0])
             raise ValueError(
-                f"EfficiencyMap.efficiency[{a}][{b}] must be in (0, 1], got {table[a, b]!r}"
+                f"EfficiencyMap.efficiency[{a}][{b}] must be in (0, 1], got {table[a, b]:g}"
             )
         set_(self, "torque_edges", trq)
         set_(self, "rpm_edges", rpm)
@@ -167,8 +168,14 @@ class EfficiencyMap:
     @classmethod
     def from_csv(cls, path: str | Path, name: str | None = None) -> EfficiencyMap:
         """Read a map written in the documented CSV format (see the module docstring)."""
-        text = Path(path).read_text()
-        return cls._parse_csv(text, name or Path(path).stem, source=str(path))
+        path = Path(path)
+        if path.is_dir():
+            raise ValueError(f"efficiency map {str(path)!r} is a folder, not a CSV file")
+        try:
+            text = path.read_text()
+        except UnicodeDecodeError:
+            raise ValueError(f"{path}: not a text (CSV) file") from None
+        return cls._parse_csv(text, name or path.stem, source=str(path))
 
     @classmethod
     def _parse_csv(cls, text: str, name: str, source: str) -> EfficiencyMap:
@@ -184,11 +191,14 @@ class EfficiencyMap:
                 if body.startswith("limetime efficiency map:"):
                     name = body.split(":", 1)[1].strip() or name
                 elif body.startswith("regen_efficiency,"):
-                    regen = check.finite(f"{source}: regen_efficiency", body.split(",", 1)[1])
+                    regen = check.parse_finite(f"{source}: regen_efficiency", body.split(",", 1)[1])
                 elif body.startswith("description:"):
                     desc.append(body.split(":", 1)[1].strip())
                 continue
-            rows.append(next(csv.reader([stripped])))
+            try:
+                rows.append(next(csv.reader([stripped])))
+            except csv.Error as err:
+                raise ValueError(f"{source}: malformed CSV line {line!r} ({err})") from None
         if len(rows) < 2:
             raise ValueError(f"{source}: needs a header row and at least one torque row")
         header, data = rows[0], rows[1:]
@@ -202,8 +212,8 @@ class EfficiencyMap:
             lo_hi = cell.split("-")
             if len(lo_hi) != 2:
                 raise ValueError(f"{source}: RPM column {k} must read 'lo-hi', got {cell!r}")
-            lo = check.finite(f"{source}: RPM column {k} lower edge", lo_hi[0])
-            hi = check.finite(f"{source}: RPM column {k} upper edge", lo_hi[1])
+            lo = check.parse_finite(f"{source}: RPM column {k} lower edge", lo_hi[0])
+            hi = check.parse_finite(f"{source}: RPM column {k} upper edge", lo_hi[1])
             if rpm_edges and lo != rpm_edges[-1]:
                 raise ValueError(
                     f"{source}: RPM column {k} starts at {lo:g} but the previous one ends at "
@@ -219,8 +229,8 @@ class EfficiencyMap:
                 raise ValueError(
                     f"{source}: torque row {r} has {len(row)} cells, the header has {len(header)}"
                 )
-            lo = check.finite(f"{source}: torque row {r} lower edge", row[0])
-            hi = check.finite(f"{source}: torque row {r} upper edge", row[1])
+            lo = check.parse_finite(f"{source}: torque row {r} lower edge", row[0])
+            hi = check.parse_finite(f"{source}: torque row {r} upper edge", row[1])
             if torque_edges and lo != torque_edges[-1]:
                 raise ValueError(
                     f"{source}: torque row {r} starts at {lo:g} but the previous one ends at "
@@ -230,7 +240,10 @@ class EfficiencyMap:
                 torque_edges.append(lo)
             torque_edges.append(hi)
             table.append(
-                [check.finite(f"{source}: efficiency[{r}][{b}]", x) for b, x in enumerate(row[2:])]
+                [
+                    check.parse_finite(f"{source}: efficiency[{r}][{b}]", x)
+                    for b, x in enumerate(row[2:])
+                ]
             )
         return cls(
             name=name,
@@ -254,7 +267,7 @@ class EfficiencyMap:
         if str(name_or_path) in preset_names():
             return cls.preset(str(name_or_path))
         path = Path(name_or_path)
-        if not path.exists():
+        if not path.is_file():
             raise ValueError(
                 f"efficiency map {str(name_or_path)!r} is neither a preset "
                 f"({', '.join(preset_names())}) nor an existing CSV file"

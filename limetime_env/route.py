@@ -68,17 +68,14 @@ class Segment:
         set_ = object.__setattr__
         set_(self, "length", check.positive("Segment.length", self.length))
         set_(self, "gradient", check.in_range("Segment.gradient", self.gradient, -0.5, 0.5))
-        limit = float(self.speed_limit)
-        if math.isnan(limit) or limit <= 0 or limit == math.inf:
-            raise ValueError(
-                f"Segment.speed_limit must be a finite speed > 0 m/s, got {self.speed_limit!r}"
-            )
+        limit = check.real("Segment.speed_limit", self.speed_limit)
+        if limit <= 0 or limit == math.inf:
+            raise ValueError(f"Segment.speed_limit must be a finite speed > 0 m/s, got {limit:g}")
         set_(self, "speed_limit", limit)
-        radius = float(self.curve_radius)
-        if math.isnan(radius) or radius <= 0:
+        radius = check.real("Segment.curve_radius", self.curve_radius)
+        if radius <= 0:
             raise ValueError(
-                f"Segment.curve_radius must be > 0 m (inf for straight track), got "
-                f"{self.curve_radius!r}"
+                f"Segment.curve_radius must be > 0 m (inf for straight track), got {radius:g}"
             )
         set_(self, "curve_radius", radius)
         set_(
@@ -130,6 +127,11 @@ class Route:
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
+        check.text("Route.name", self.name)
+        if isinstance(self.segments, str | bytes) or not hasattr(self.segments, "__iter__"):
+            raise TypeError(
+                f"Route.segments must be a sequence of Segment, got {type(self.segments).__name__}"
+            )
         segs = tuple(self.segments)
         if not segs:
             raise ValueError("Route.segments must hold at least one segment, got none")
@@ -150,7 +152,18 @@ class Route:
                 f"Route.v_end {self.v_end!r} m/s exceeds the last speed limit "
                 f"{segs[-1].speed_limit!r} m/s"
             )
-        set_(self, "timing_points", tuple(self.timing_points))
+        if not hasattr(self.timing_points, "__iter__"):
+            raise TypeError(
+                "Route.timing_points must be a sequence of TimingPoint, got "
+                f"{type(self.timing_points).__name__}"
+            )
+        points = tuple(self.timing_points)
+        for k, p in enumerate(points):
+            if not isinstance(p, TimingPoint):
+                raise TypeError(f"Route.timing_points[{k}] must be a TimingPoint, got {p!r}")
+        set_(self, "timing_points", points)
+        if not isinstance(self.metadata, dict):
+            raise TypeError(f"Route.metadata must be a dict, got {type(self.metadata).__name__}")
 
     def __hash__(self) -> int:
         # cached: routes key the simulator's stepper cache and hashing 100s of segments is slow
@@ -280,15 +293,28 @@ class Route:
         segments = [
             _segment_from_dict(s, f"{source}: segments[{k}]") for k, s in enumerate(segs_raw)
         ]
+        raw_points = data.get("timing_points")
+        if raw_points is not None and not isinstance(raw_points, list):
+            raise ValueError(
+                f"{source}: 'timing_points' must be a list of [position, earliest, latest, "
+                f"v_min, v_max], got {raw_points!r}"
+            )
+        for key in ("name", "description"):
+            if key in data and not isinstance(data[key], str):
+                raise ValueError(f"{source}: {key!r} must be a string, got {data[key]!r}")
+        metadata = data.get("metadata")
+        if metadata is not None and not isinstance(metadata, dict):
+            raise ValueError(f"{source}: 'metadata' must be an object, got {metadata!r}")
         points = []
-        for k, p in enumerate(data.get("timing_points") or []):
+        for k, p in enumerate(raw_points or []):
             if not isinstance(p, list | tuple) or len(p) != 5:
                 raise ValueError(
                     f"{source}: timing_points[{k}] must be [position, earliest, latest, v_min, "
                     f"v_max], got {p!r}"
                 )
             vals = [
-                None if x is None else check.finite(f"{source}: timing_points[{k}]", x) for x in p
+                None if x is None else check.finite(f"{source}: timing_points[{k}][{j}]", x)
+                for j, x in enumerate(p)
             ]
             points.append(TimingPoint(*vals))  # type: ignore[arg-type]
         return cls(
@@ -299,7 +325,7 @@ class Route:
             v_end=check.finite(f"{source}: v_end_mps", data.get("v_end_mps", 0.0)),
             timing_points=tuple(points),
             description=str(data.get("description", "")),
-            metadata=dict(data.get("metadata") or {}),
+            metadata=dict(metadata or {}),
         )
 
     @classmethod
@@ -357,10 +383,13 @@ def _segment_from_dict(raw: Any, where: str) -> Segment:
             curve_radius=math.inf
             if radius is None
             else check.finite(f"{where}.curve_radius_m", radius),
-            tunnel_cross_section=raw.get("tunnel_cross_section_m2"),
+            tunnel_cross_section=check.optional_positive(
+                f"{where}.tunnel_cross_section_m2", raw.get("tunnel_cross_section_m2")
+            ),
         )
     except ValueError as err:
-        raise ValueError(f"{where}: {err}") from None
+        message = str(err)
+        raise ValueError(message if message.startswith(where) else f"{where}: {message}") from None
 
 
 def _frozen(values: Sequence[float] | np.ndarray) -> np.ndarray:
@@ -380,15 +409,27 @@ def resolve_route(route: Route | str | Path) -> Route:
     JSON path — the one rule used wherever a route is named (env, expert, CLI)."""
     if isinstance(route, Route):
         return route
+    if not isinstance(route, str | Path):
+        raise TypeError(
+            f"route must be a Route, a preset name, 'ttobench:<id or path>' or a route JSON "
+            f"path, got {type(route).__name__}"
+        )
     text = str(route)
+    valid = (
+        f"a preset ({', '.join(preset_names())}), 'ttobench:<track id or path>', or a route "
+        "JSON file (*.json)"
+    )
     if text.startswith("ttobench:"):
         return Route.from_ttobench(text.removeprefix("ttobench:"))
     if text in preset_names():
         return Route.preset(text)
     path = Path(text)
-    if path.suffix == ".json" and path.exists():
+    if path.suffix == ".json":
+        if not path.exists():
+            raise ValueError(f"route file {text!r} does not exist; a route may be {valid}")
+        if not path.is_file():
+            raise ValueError(f"route file {text!r} is not a file; a route may be {valid}")
         return Route.load(path)
-    raise ValueError(
-        f"unknown route {text!r}; valid: a preset ({', '.join(preset_names())}), "
-        "'ttobench:<track id or path>', or a route JSON file"
-    )
+    if path.exists():
+        raise ValueError(f"route {text!r} exists but is not a .json file; a route may be {valid}")
+    raise ValueError(f"unknown route {text!r}; a route may be {valid}")

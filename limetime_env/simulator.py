@@ -19,7 +19,9 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -27,13 +29,18 @@ import numpy as np
 from limetime_env import _validate as check
 from limetime_env.dynamics import IntervalResult, linear_motion
 from limetime_env.efficiency_map import EfficiencyMap
+from limetime_env.efficiency_map import preset_names as map_presets
 from limetime_env.energy import EnergyModel
 from limetime_env.physics import interval_coefficients
-from limetime_env.route import Route
+from limetime_env.route import Route, resolve_route
 from limetime_env.vehicle import Vehicle
+from limetime_env.vehicle import preset_names as vehicle_presets
 
 OVERSPEED_TOL = 1e-6
 """Speeds up to this much [m/s] above a limit are rounding, not overspeed."""
+
+PROGRESS_CHUNK = 4096
+"""Intervals between two ``progress`` calls of :func:`simulate`."""
 
 
 class IntervalStepper:
@@ -131,6 +138,24 @@ class Trajectory:
         return float(self.t[-1])
 
     @property
+    def status(self) -> str:
+        """``"arrived"`` (reached the end of the route) or ``"stalled"``."""
+        return "stalled" if self.stalled else "arrived"
+
+    def verdict(self) -> str:
+        """One line: ``arrival 599.87 s, wheel 189.39 MJ, battery 249.28 MJ`` or
+        ``failed (stalled at 1757.9 m in interval 3): …``."""
+        if self.stalled:
+            return (
+                f"failed (stalled at {self.stall_position:.1f} m in interval "
+                f"{self.stall_interval}): no arrival time, no trip energy"
+            )
+        return (
+            f"arrival {self.arrival_time:.2f} s, wheel {self.total_wheel_energy / 1e6:.3f} MJ, "
+            f"battery {self.total_battery_energy / 1e6:.3f} MJ"
+        )
+
+    @property
     def total_battery_energy(self) -> float:
         """Battery energy over the whole trajectory [J]."""
         return float(self.battery_energy.sum())
@@ -142,61 +167,75 @@ class Trajectory:
 
     def table(self) -> str:
         """A per-interval text table (what ``limetime simulate`` prints)."""
+        return "\n".join(self.table_lines())
+
+    def table_lines(self) -> Iterator[str]:
+        """The lines of :meth:`table`, one at a time."""
         head = (
             f"{'i':>3} {'s0 [m]':>9} {'s1 [m]':>9} {'u [kN]':>8} {'v0 [m/s]':>9} "
             f"{'v1 [m/s]':>9} {'t1 [s]':>9} {'wheel [MJ]':>10} {'batt [MJ]':>10} {'eff':>6}"
         )
-        lines = [head, "-" * len(head)]
-        for i in range(len(self.forces)):
+        yield head
+        yield "-" * len(head)
+        done = len(self.forces) if self.stall_interval is None else self.stall_interval + 1
+        for i in range(done):
             eff = self.efficiency[i]
-            lines.append(
-                f"{i:>3} {self.positions[i]:>9.1f} {self.positions[i + 1]:>9.1f} "
-                f"{self.forces[i] / 1e3:>8.1f} {self.v[i]:>9.3f} {self.v[i + 1]:>9.3f} "
-                f"{self.t[i + 1]:>9.2f} {self.wheel_energy[i] / 1e6:>10.3f} "
-                f"{self.battery_energy[i] / 1e6:>10.3f} "
+            s1 = self.positions[i + 1] if i != self.stall_interval else self.stall_position
+            v1 = f"{self.v[i + 1]:>9.3f}" if i != self.stall_interval else f"{0.0:>9.3f}"
+            t1 = f"{self.t[i + 1]:>9.2f}" if math.isfinite(self.t[i + 1]) else f"{'-':>9}"
+            yield (
+                f"{i:>3} {self.positions[i]:>9.1f} {s1:>9.1f} "
+                f"{self.forces[i] / 1e3:>8.1f} {self.v[i]:>9.3f} {v1} {t1} "
+                f"{self.wheel_energy[i] / 1e6:>10.3f} {self.battery_energy[i] / 1e6:>10.3f} "
                 f"{'' if math.isnan(eff) else f'{eff:.3f}':>6}"
             )
-        lines.append("-" * len(head))
-        lines.append(
-            f"arrival {self.arrival_time:.2f} s, wheel {self.total_wheel_energy / 1e6:.3f} MJ, "
-            f"battery {self.total_battery_energy / 1e6:.3f} MJ"
-        )
-        if self.stalled:
-            lines.append(
-                f"STALLED in interval {self.stall_interval} at {self.stall_position:.1f} m"
-            )
+        if done < len(self.forces):
+            yield f"    (intervals {done}..{len(self.forces) - 1} not reached)"
+        yield "-" * len(head)
+        yield self.verdict()
         if self.overspeed:
-            lines.append(
+            yield (
                 f"OVERSPEED in intervals {list(self.overspeed_intervals)} "
                 f"(by up to {self.overspeed_by.max():.3f} m/s)"
             )
-        return "\n".join(lines)
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready summary and arrays."""
+        """JSON-ready summary and arrays: only finite numbers, ``null`` where a value does not
+        exist (arrival time and trip energies of a stalled trip, nodes after the stall), so
+        ``json.dumps(..., allow_nan=False)`` always works."""
+        stalled = self.stalled
         return {
-            "arrival_s": self.arrival_time,
-            "battery_energy_MJ": self.total_battery_energy / 1e6,
-            "wheel_energy_MJ": self.total_wheel_energy / 1e6,
-            "stalled": self.stalled,
+            "status": self.status,
+            "arrival_s": None if stalled else self.arrival_time,
+            "battery_energy_MJ": None if stalled else self.total_battery_energy / 1e6,
+            "wheel_energy_MJ": None if stalled else self.total_wheel_energy / 1e6,
+            "stalled": stalled,
             "stall_interval": self.stall_interval,
+            "stall_position_m": self.stall_position,
             "overspeed": self.overspeed,
             "overspeed_intervals": list(self.overspeed_intervals),
             "positions_m": self.positions.tolist(),
-            "speeds_mps": self.v.tolist(),
-            "times_s": self.t.tolist(),
+            "speeds_mps": _finite_list(self.v),
+            "times_s": _finite_list(self.t),
             "forces_N": self.forces.tolist(),
             "battery_energy_J": self.battery_energy.tolist(),
             "wheel_energy_J": self.wheel_energy.tolist(),
         }
 
 
+def _finite_list(values: np.ndarray) -> list[float | None]:
+    """``values`` as a list, ``None`` for NaN or infinite entries."""
+    return [x if math.isfinite(x) else None for x in values.tolist()]
+
+
 def simulate(
     forces: Any,
-    route: Route,
-    vehicle: Vehicle,
-    efficiency_map: EfficiencyMap | None = None,
+    route: Route | str | Path,
+    vehicle: Vehicle | str,
+    efficiency_map: EfficiencyMap | str | Path | None = None,
     e0: float | None = None,
+    *,
+    progress: Callable[[int], None] | None = None,
 ) -> Trajectory:
     """Replay a force profile exactly.
 
@@ -204,11 +243,16 @@ def simulate(
         forces: One commanded force per control interval [N], length ``route.n``. With a power
             envelope the applied force is ``min(u, P/v)`` in traction (and the electric braking
             force ``≤ P_regen/v``) along the interval.
-        route: The route; each segment is one control interval.
-        vehicle: The vehicle.
-        efficiency_map: Motor/inverter map for battery energy; ``None`` uses the vehicle's
-            constant efficiencies (the literature energy for the thesis vehicle).
+        route: The route (each segment is one control interval), or its name as the
+            environment and the expert take it: a preset, ``ttobench:<id or path>`` or a route
+            JSON path (:func:`~limetime_env.route.resolve_route`).
+        vehicle: The vehicle, or a preset name / ``ttobench:<train id or path>``.
+        efficiency_map: Motor/inverter map for battery energy, or a preset name or CSV path;
+            ``None`` (or ``"none"``) uses the vehicle's constant efficiencies (the literature
+            energy for the thesis vehicle).
         e0: Initial kinetic energy per unit mass [J/kg]; default ``route.v_start²/2``.
+        progress: Called with the number of intervals simulated since its last call, every
+            :data:`PROGRESS_CHUNK` intervals (for a progress bar on long routes).
 
     Returns:
         The :class:`Trajectory`. A stall ends the simulation (later nodes NaN); overspeed is
@@ -216,8 +260,11 @@ def simulate(
 
     Raises:
         ValueError: Forces of the wrong length, non-finite or outside the vehicle's static
-            force range ``[u_min, u_max]`` (nothing is clipped silently), a negative ``e0``.
+            force range ``[u_min, u_max]`` (nothing is clipped silently), a negative ``e0``,
+            an unknown route, vehicle or map name.
+        TypeError: A route, vehicle or map that is neither the object nor a name.
     """
+    route, vehicle, efficiency_map = resolve_inputs(route, vehicle, efficiency_map)
     u = check.finite_array("forces", forces)
     if u.ndim != 1 or u.size != route.n:
         raise ValueError(
@@ -229,11 +276,40 @@ def simulate(
     if outside.any():
         k = int(np.argmax(outside))
         raise ValueError(
-            f"forces[{k}] = {u[k]!r} N is outside the vehicle's force range "
-            f"[{vehicle.u_min!r}, {vehicle.u_max!r}] N"
+            f"forces[{k}] = {u[k]:g} N is outside the vehicle's force range "
+            f"[{vehicle.u_min:g}, {vehicle.u_max:g}] N"
         )
     e0 = 0.5 * route.v_start**2 if e0 is None else check.nonnegative("e0", e0)
-    return run_stepper(_cached_stepper(route, vehicle, efficiency_map), u, e0)
+    return run_stepper(_cached_stepper(route, vehicle, efficiency_map), u, e0, progress)
+
+
+def resolve_inputs(
+    route: Route | str | Path,
+    vehicle: Vehicle | str,
+    efficiency_map: EfficiencyMap | str | Path | None = None,
+) -> tuple[Route, Vehicle, EfficiencyMap | None]:
+    """Route, vehicle and map objects from objects or names, by the rules the environment and
+    the expert use: :func:`~limetime_env.route.resolve_route`, :meth:`Vehicle.preset`
+    (``ttobench:`` included) and :meth:`EfficiencyMap.load` (``None`` or ``"none"``: no map)."""
+    route = resolve_route(route)
+    if isinstance(vehicle, str):
+        vehicle = Vehicle.preset(vehicle)
+    elif not isinstance(vehicle, Vehicle):
+        raise TypeError(
+            "vehicle must be a Vehicle or a preset name "
+            f"({', '.join(vehicle_presets())}, ttobench:<train id or path>), "
+            f"got {type(vehicle).__name__}"
+        )
+    if isinstance(efficiency_map, str | Path):
+        name = str(efficiency_map)
+        efficiency_map = None if name.lower() == "none" else EfficiencyMap.load(name)
+    elif efficiency_map is not None and not isinstance(efficiency_map, EfficiencyMap):
+        raise TypeError(
+            "efficiency_map must be an EfficiencyMap, a preset name "
+            f"({', '.join(map_presets())}), a CSV path, 'none' or None, "
+            f"got {type(efficiency_map).__name__}"
+        )
+    return route, vehicle, efficiency_map
 
 
 @functools.lru_cache(maxsize=64)
@@ -244,8 +320,15 @@ def _cached_stepper(
     return IntervalStepper(route, vehicle, efficiency_map)
 
 
-def run_stepper(stepper: IntervalStepper, u: np.ndarray, e0: float) -> Trajectory:
-    """Run a prepared :class:`IntervalStepper` over the force profile ``u`` from ``e0``."""
+def run_stepper(
+    stepper: IntervalStepper,
+    u: np.ndarray,
+    e0: float,
+    progress: Callable[[int], None] | None = None,
+) -> Trajectory:
+    """Run a prepared :class:`IntervalStepper` over the force profile ``u`` from ``e0``;
+    ``progress(k)`` (if given) is told every :data:`PROGRESS_CHUNK` intervals how many more
+    were simulated."""
     n = stepper.n
     E_list = [e0]
     t_list = [0.0]
@@ -254,15 +337,22 @@ def run_stepper(stepper: IntervalStepper, u: np.ndarray, e0: float) -> Trajector
     stall_position = None
     positions = stepper.route.positions
     step = stepper.step
-    for i, ui in enumerate(u.tolist()):
-        res = step(i, E_list[-1], ui)
-        results.append(res)
-        if res.stalled:
-            stall_interval = i
-            stall_position = float(positions[i] + res.distance)
+    forces = u.tolist()
+    chunk = max(n, 1) if progress is None else PROGRESS_CHUNK
+    for lo in range(0, n, chunk):
+        for i, ui in enumerate(forces[lo : lo + chunk], lo):
+            res = step(i, E_list[-1], ui)
+            results.append(res)
+            if res.stalled:
+                stall_interval = i
+                stall_position = float(positions[i] + res.distance)
+                break
+            E_list.append(res.E1)
+            t_list.append(t_list[-1] + res.dt)
+        if progress is not None:
+            progress(len(results) - lo)
+        if stall_interval is not None:
             break
-        E_list.append(res.E1)
-        t_list.append(t_list[-1] + res.dt)
     done = len(results)
     E = np.full(n + 1, np.nan)
     t = np.full(n + 1, np.nan)

@@ -72,6 +72,7 @@ class Vehicle:
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
+        check.text("Vehicle.name", self.name)
         set_(self, "mass", check.positive("Vehicle.mass", self.mass))
         set_(self, "rho", check.in_range("Vehicle.rho", self.rho, 1.0, 3.0))
         for name in ("r0", "r1", "r2"):
@@ -106,8 +107,13 @@ class Vehicle:
         for name in ("max_acceleration", "max_deceleration"):
             set_(self, name, check.optional_positive(f"Vehicle.{name}", getattr(self, name)))
         table = []
+        if not hasattr(self.tunnel_resistance, "__iter__"):
+            raise TypeError(
+                "Vehicle.tunnel_resistance must be a sequence of (cross_section_m2, extra_r2), "
+                f"got {self.tunnel_resistance!r}"
+            )
         for k, pair in enumerate(self.tunnel_resistance):
-            if len(pair) != 2:
+            if not isinstance(pair, tuple | list) or len(pair) != 2:
                 raise ValueError(
                     f"Vehicle.tunnel_resistance[{k}] must be (cross_section_m2, extra_r2),"
                     f" got {pair!r}"
@@ -232,6 +238,8 @@ class Vehicle:
     @classmethod
     def preset(cls, name: str) -> Vehicle:
         """A shipped vehicle: ``thesis``, ``gpops-virm6``, or ``ttobench:<train id or path>``."""
+        if not isinstance(name, str):
+            raise TypeError(f"vehicle preset must be a name (str), got {type(name).__name__}")
         if name.startswith("ttobench:"):
             from limetime_env.ttobench import vehicle_from_ttobench
 

@@ -265,6 +265,11 @@ class LiMETIMEEnv(gym.Env[np.ndarray, np.ndarray]):
     ) -> tuple[np.ndarray, dict[str, Any]]:
         """Start a trip (see Starting State); returns the observation and the state info."""
         super().reset(seed=seed)
+        if options is not None and not isinstance(options, Mapping):
+            raise TypeError(
+                f"reset options must be a dict or None, got {type(options).__name__}; valid "
+                f"keys: {list(RESET_OPTIONS)}"
+            )
         opts: Mapping[str, Any] = {} if options is None else options
         if opts:
             unknown = sorted(set(opts) - set(RESET_OPTIONS))

@@ -34,9 +34,11 @@ def test_train_then_evaluate_round_trip(tmp_path: Path, capsys) -> None:
     raw = json.loads(capsys.readouterr().out)
     assert raw["model"] == str(run) and raw["episodes"] == 1
     assert main(["evaluate", "--model", str(run), "--no-expert", "--approach-brake", "0.5"]) == 0
-    with pytest.raises(SystemExit, match="--approach-brake must be in"):
-        main(["evaluate", "--model", str(run), "--no-expert", "--approach-brake", "2"])
     capsys.readouterr()
+    with pytest.raises(SystemExit) as exit_info:  # the argument type refuses it: one line, exit 2
+        main(["evaluate", "--model", str(run), "--no-expert", "--approach-brake", "2"])
+    assert exit_info.value.code == 2
+    assert "--approach-brake: must be a number in [0, 1]" in capsys.readouterr().err
     assert main(["train", "--from-run", str(run), "--out", str(tmp_path / "again")]) == 0
     a = json.loads((run / "evaluations.json").read_text())
     b = json.loads((tmp_path / "again" / "evaluations.json").read_text())

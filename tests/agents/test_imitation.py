@@ -11,7 +11,7 @@ import pytest
 from agents.demonstrations import Demonstrations, collect_demonstrations, random_start
 from agents.drivers import load_driver
 from agents.envs import EnvConfig
-from agents.evaluate import evaluate_policy
+from agents.evaluate import STATUSES, evaluate_policy
 from agents.imitation import (
     BCConfig,
     DaggerConfig,
@@ -69,7 +69,7 @@ def test_clone_is_a_run_folder(demos, tmp_path: Path) -> None:
     run = save_clone(model, tmp_path / "bc", "ppo", CONFIG, "bc", {"pairs": len(demos)})
     driver = load_driver(str(run), CONFIG)
     result = evaluate_policy(driver, CONFIG.make(), 1).episodes[0]
-    assert np.isfinite(result.objective_MJ)
+    assert result.status in STATUSES and np.isfinite(result.energy_used_MJ)  # driven, measured
     demos.save(tmp_path / "d.npz")
     again = Demonstrations.load(tmp_path / "d.npz")
     assert np.array_equal(again.actions, demos.actions)
@@ -119,7 +119,7 @@ def test_ensemble_averages_fresh_members_fit_on_a_clones_demonstrations(
     info = json.loads((run / "imitation.json").read_text())
     assert info["members"] == 3 and max(info["action_rmse"]) < action_error(model, demos)
     result = evaluate_policy(driver, CONFIG.make(), 1).episodes[0]
-    assert np.isfinite(result.objective_MJ)
+    assert result.status in STATUSES and np.isfinite(result.energy_used_MJ)  # driven, measured
 
 
 def test_ensemble_refuses_bad_input(tmp_path: Path) -> None:

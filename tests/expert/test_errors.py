@@ -28,7 +28,9 @@ def test_equal_deadline_beyond_pwa_maximum() -> None:
     with pytest.raises(InfeasiblePlanError, match="deadline='max'") as e:
         solve("thesis-1", trip_time=2000.0, deadline="equal")
     assert e.value.max_time == pytest.approx(1492.0, abs=0.01)
-    assert solve("thesis-1", trip_time=2000.0, deadline="max").predicted_arrival <= 2000.0
+    # beyond that time the "max" optimum stands still (E = 0 at every node): never a plan
+    with pytest.raises(InfeasiblePlanError, match="stands still"):
+        solve("thesis-1", trip_time=2000.0, deadline="max")
 
 
 def test_infeasible_without_deadline_names_the_conflict(toy) -> None:

@@ -22,7 +22,7 @@ def test_default_simulate_prints_table_and_meets_deadline(capsys):
 
 def test_simulate_json_with_explicit_forces(capsys):
     route = Route.preset("thesis-1")
-    forces = [4e5] * 2 + [2e4] * 16 + [-3e5] * 2
+    forces = [4e5] * 2 + [2e4] * 16 + [-2.8e5] * 2  # arrives (full braking would stall)
     assert main(["simulate", "--forces", ",".join(map(str, forces)), "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
     ref = simulate(forces, route, Vehicle.preset("thesis"))

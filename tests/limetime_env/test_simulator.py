@@ -107,7 +107,7 @@ def test_stall_is_flagged_and_later_nodes_are_nan(vehicle: Vehicle) -> None:
     assert (tr.E[1 : k + 1] > 0).all()
     assert tr.rpm_range[k, 0] == 0.0  # it reached standstill
     assert math.isnan(tr.arrival_time)
-    assert f"STALLED in interval {k}" in tr.table()
+    assert f"failed (stalled at {tr.stall_position:.1f} m in interval {k})" in tr.table()
 
 
 def test_standstill_that_cannot_move_is_a_stall_at_the_start() -> None:

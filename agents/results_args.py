@@ -1,0 +1,115 @@
+"""The options of ``limetime results`` / ``python -m agents.results`` and what ``--out`` may be.
+
+Light on purpose (standard library and :mod:`limetime_env.cliutil` only: no torch, no
+Stable-Baselines3, no :mod:`agents.evaluate`), so that ``limetime --help`` can build this
+sub-command's parser without the heavy imports of :mod:`agents.results`.
+
+A results run is resumable: each part writes ``<out>/<part>.json`` only once it has finished,
+so ``--out`` may be
+
+* a new or empty folder — a fresh run;
+* a folder holding a results run (:data:`RUN_MARKER`, or a ``<part>.json`` of a part) — the
+  run is resumed: the parts finished there with the same budget are kept, the others run
+  (a part named by ``--only`` runs again; the random part reuses its finished DAgger stage);
+  ``--overwrite`` runs every requested part again;
+* anything else that is not empty — refused unless ``--overwrite`` (files may then be
+  replaced, never deleted).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+from limetime_env.cliutil import UsageError, add_overwrite, output_dir
+
+PARTS = ("rl", "imitation", "random")
+"""The parts of a results run, in the order they run and are reported."""
+
+RUN_MARKER = "results-run.json"
+"""The file that marks a folder as a results run (written before the first part starts)."""
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options of ``python -m agents.results`` and ``limetime results``."""
+    parser.add_argument(
+        "--out",
+        default="results",
+        help="output folder (default: results); a folder holding a results run is resumed",
+    )
+    parser.add_argument("--quick", action="store_true", help="tiny budgets (a smoke run)")
+    parser.add_argument(
+        "--only",
+        action="append",
+        choices=(*PARTS, "report"),
+        help="run only these parts (repeatable), even if finished in --out; 'report' only "
+        "prints the parts found in --out",
+    )
+    parser.add_argument(
+        "--approach-sweep",
+        metavar="DIR",
+        help="instead: the learned driver DIR with its station-approach controller at shares "
+        "0, 0.25, 0.5, 1 on 24 validation random routes (how the random clone's share was "
+        "chosen)",
+    )
+    add_overwrite(
+        parser,
+        "the parts already finished in --out (run them again), or write into a non-empty "
+        "folder that holds no results run",
+    )
+
+
+def part_record(out: Path, part: str) -> dict[str, Any] | None:
+    """The finished part ``part`` in ``out`` (its ``<part>.json``), or ``None`` if there is
+    none (not run, interrupted, or not a part's file)."""
+    path = Path(out) / f"{part}.json"
+    if not path.is_file():
+        return None
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) and data.get("part") == part else None
+
+
+def is_results_run(out: Path) -> bool:
+    """Whether ``out`` holds a results run (its marker, or a finished part)."""
+    out = Path(out)
+    return (out / RUN_MARKER).is_file() or any(part_record(out, p) is not None for p in PARTS)
+
+
+def check_out(out: str | Path, overwrite: bool = False, report_only: bool = False) -> bool:
+    """Check ``--out`` before any work (see the module docstring).
+
+    Returns:
+        Whether ``out`` already holds a results run (it is then resumed).
+
+    Raises:
+        UsageError: ``out`` is a file or not writable; it is a non-empty folder that holds no
+            results run and ``overwrite`` is false; or only the report was asked for and
+            ``out`` holds no finished part.
+    """
+    path = Path(out)
+    if report_only:
+        if not any(part_record(path, p) is not None for p in PARTS):
+            raise UsageError(
+                f"--out {out}: holds no finished part ({', '.join(f'{p}.json' for p in PARTS)})"
+                "; run the parts first, or give the folder of a results run"
+            )
+        return True
+    if path.is_dir() and is_results_run(path):
+        output_dir(path, option="--out", overwrite=True)  # a file or unwritable: refused
+        return True
+    try:
+        output_dir(path, option="--out", overwrite=overwrite)
+    except UsageError as err:
+        if path.is_dir() and not overwrite:
+            raise UsageError(
+                f"--out {out}: folder is not empty and holds no results run (no {RUN_MARKER} "
+                "or part file); pass --overwrite to write into it (its files may be replaced, "
+                "never deleted) or choose another folder"
+            ) from err
+        raise
+    return False
