@@ -2,7 +2,7 @@
 
 Each package contributes its sub-commands through a module with ``register(subparsers)``:
 ``limetime_env.cli_sim`` (simulate, routes), ``expert.cli`` (solve, reproduce) and
-``agents.cli`` (train, evaluate, …). Heavy imports (torch, Stable-Baselines3) happen inside the
+``agents.cli`` (train, evaluate, …), ``agents.batch`` (batch work) and ``agents.tune`` (sweeps). Heavy imports (torch, Stable-Baselines3) happen inside the
 command functions, so that ``limetime --help``, ``simulate`` and ``solve`` stay fast.
 
 Errors follow one contract (:mod:`limetime_env.cliutil`): a user mistake exits 2 with one line
@@ -18,7 +18,13 @@ from collections.abc import Sequence
 
 from limetime_env.cliutil import EXIT_INTERRUPTED, EXIT_USAGE, OneLineParser
 
-_COMMAND_MODULES = ("limetime_env.cli_sim", "expert.cli", "agents.cli")
+_COMMAND_MODULES = (
+    "limetime_env.cli_sim",
+    "expert.cli",
+    "agents.cli",
+    "agents.batch",
+    "agents.tune",
+)
 
 
 def build_parser() -> argparse.ArgumentParser:
