@@ -41,9 +41,6 @@ from limetime_env.route import Route
 from limetime_env.simulator import IntervalStepper
 from limetime_env.vehicle import Vehicle
 
-COMFORT_WEIGHT = 500.0
-"""λ of the comfort term λ Σ|Δu| [J/N] (SPEC §5), used to rank tuned candidates."""
-
 ARRIVAL_TOL_M = STOP_SHORT_TOL
 """A halt this close [m] to the final stopping point is an arrival (the environment's rule)."""
 
@@ -145,8 +142,8 @@ class RuleBasedDriver:
             res = st.step(i, E, u)
             forces[i] = u
             energy += res.battery
-            if i > 0:  # λ Σ_i |u_{i+1} − u_i| over the route's intervals (thesis eq. 7)
-                comfort += COMFORT_WEIGHT * abs(u - u_prev)
+            if i > 0:  # λ Σ_i |u_{i+1} − u_i| (thesis eq. 7), λ the vehicle's convention
+                comfort += self.vehicle.comfort_weight * abs(u - u_prev)
             u_prev = u
             short = st.lengths[i] - res.distance
             if res.stalled and not (i == st.n - 1 and short <= ARRIVAL_TOL_M):

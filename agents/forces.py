@@ -5,7 +5,7 @@ braking curve; and the learned drivers' guards built on them (:func:`stop_action
 
 Pure functions over a :class:`~limetime_env.simulator.IntervalStepper` (the simulator's own
 exact interval step), no Gym. The environment's action is a fraction of the force available
-at the speed the interval starts with (issue 3): ``a > 0`` → ``a · traction_force_limit(v0)``,
+at the speed the interval starts with: ``a > 0`` → ``a · traction_force_limit(v0)``,
 ``a < 0`` → ``a · brake_force_limit(v0)``.
 """
 
@@ -23,7 +23,8 @@ from limetime_env.simulator import IntervalStepper
 from limetime_env.vehicle import Vehicle
 
 BISECTION_STEPS = 48
-"""Bisection steps on a force range of ~1 MN: resolution ~4e-9 N."""
+"""Bisection steps: on a force range of ~1 MN (:func:`force_to_reach`'s stop-short case),
+resolution ~4e-9 N; on :func:`braking_curve`'s energy range of ~1250 J/kg, ~4e-12 J/kg."""
 
 CURVE_MARGIN = 1e-6
 """Relative margin below the braking curve: a float32 action is exact to ~6e-8 of the force,
@@ -59,9 +60,14 @@ def force_to_reach(
 ) -> float:
     """The constant force in ``[u_lo, u_hi]`` that ends interval ``i`` at energy ``E1``.
 
-    The end energy grows with the force, so bisection; a target out of reach gives the bound
-    that comes closest.
+    For ``E1 ≥ 0`` the simulator's :meth:`~limetime_env.simulator.IntervalStepper.force_to`
+    (closed form for thesis-type vehicles, else the root of the exact step). A negative ``E1``
+    is :func:`end_energy`'s stall value: stop ``−E1`` metres short of the interval's end,
+    found by bisection on that monotone value. A target out of reach gives the bound that
+    comes closest.
     """
+    if E1 >= 0.0:
+        return stepper.force_to(i, E0, E1, u_lo, u_hi)
     if end_energy(stepper, i, E0, u_hi) <= E1:
         return u_hi
     if end_energy(stepper, i, E0, u_lo) >= E1:
@@ -126,9 +132,7 @@ def stop_action(env: Any, info: dict[str, Any]) -> float | None:
     E0 = float(info["E"])
     target = course.targets[i]
     if course.closed_form:
-        u = rules.closed_form_force(
-            E0, target, course.c0[i], course.c2[i], course.m_rho, course.lengths[i]
-        )
+        u = course.coefficients.force_to(i, E0, target)
     else:
         v = math.sqrt(2.0 * E0)
         traction, braking = available_forces(base.vehicle, v)
@@ -280,8 +284,7 @@ def approach_action(
     network ends its trips with a few uneven brake steps, the last one set by the stop rule
     from wherever the others left the train. Automatic train operation splits the work the
     same way: the driver (or ATO) chooses when to brake, the station-stopping controller how
-    hard. (Holding the previous force longer first when braking now would be late was tried
-    and scored worse on validation routes: README.)
+    hard.
     """
     base = env.unwrapped
     course = base.course

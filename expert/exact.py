@@ -54,7 +54,8 @@ from expert.exact_cuts import (
 from expert.exact_mip import run_map_loop
 from expert.exact_model import STOP_WORDS, ExactData, ExactLP, ExactSolution, TimeBudget
 from limetime_env import EfficiencyMap, Route, Vehicle
-from limetime_env.physics import interval_coefficients
+from limetime_env.constants import COMFORT_LAMBDA
+from limetime_env.physics import closed_form_applies, eta, interval_coefficients
 from limetime_env.simulator import IntervalStepper, Trajectory, run_stepper
 
 WARM_BUNDLE = (0.7, 0.8, 0.9, 0.96, 1.04, 1.1, 1.25, 1.4)
@@ -140,7 +141,7 @@ def exact_data(
     n = route.n
     return ExactData(
         lengths=np.asarray(route.lengths, dtype=float),
-        eta=-2.0 * c2 / co.m_rho,
+        eta=eta(c2, co.m_rho),
         c0=c0,
         m_rho=co.m_rho,
         e_upper=0.5 * v_up * v_up,
@@ -159,9 +160,9 @@ def exact_data(
     )
 
 
-def is_closed_form(vehicle: Vehicle) -> bool:
-    """Whether the linear model is exact for this vehicle (no ``r1``, no power envelope)."""
-    return vehicle.r1 == 0.0 and not vehicle.has_power_limit
+is_closed_form = closed_form_applies
+"""Whether the linear model is exact for this vehicle (no ``r1``, no power envelope):
+:func:`limetime_env.physics.closed_form_applies`."""
 
 
 def build_lp(
@@ -206,13 +207,17 @@ def build_lp(
     return lp
 
 
-def minimum_running_time(
+def minimum_plan_running_time(
     route: Route, vehicle: Vehicle, *, e_start: float | None = None, tol: float = 1e-3
 ) -> float:
-    """Minimum exact running time [s] of a thesis-type vehicle (the cut loop on ``Σ t_i``).
+    """Minimum exact running time [s] of a *plan* of a thesis-type vehicle: one constant force
+    per control interval of ``route`` (the cut loop on ``Σ t_i``).
 
-    Returns the exact time of the model's fastest plan (an upper bound within ``tol`` of the
-    cut model's lower bound); ``inf`` when the boundary speeds contradict the limits.
+    Not the continuous-control bound :func:`limetime_env.min_time.minimum_running_time` (which
+    lets the force vary within an interval and is never larger): this is the fastest the
+    formulation's own decision space allows. Returns the exact time of the model's fastest
+    plan (an upper bound within ``tol`` of the cut model's lower bound); ``inf`` when the
+    boundary speeds contradict the limits.
     """
     data = exact_data(route, vehicle, comfort=0.0, deadline="max", e_start=e_start)
     lp = build_lp(route, vehicle, None, data)
@@ -273,13 +278,13 @@ def slowest_trip_error(route: Route) -> InfeasibleError | None:
 
 def _min_time(route: Route, vehicle: Vehicle, e_start: float | None) -> float:
     if is_closed_form(vehicle):
-        return minimum_running_time(route, vehicle, e_start=e_start)
+        return minimum_plan_running_time(route, vehicle, e_start=e_start)
     try:
         from limetime_env.min_time import minimum_running_time as env_min_time
 
         return float(env_min_time(route, vehicle))
     except ImportError:
-        return minimum_running_time(
+        return minimum_plan_running_time(
             route, vehicle.replace(r1=0.0, max_traction_power=None, max_regen_power=None)
         )
 
@@ -313,7 +318,7 @@ def solve_closed_form(
     vehicle: Vehicle,
     efficiency_map: EfficiencyMap | None = None,
     *,
-    comfort: float = 500.0,
+    comfort: float = COMFORT_LAMBDA,
     deadline: str = "max",
     arrival_tol: float = ARRIVAL_TOL,
     threads: int | None = None,

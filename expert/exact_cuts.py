@@ -19,9 +19,11 @@ import numpy as np
 from expert.errors import NoSolutionError
 from expert.exact_model import STOP_WORDS, ExactData, ExactLP, ExactSolution
 from expert.exact_time import Cut, tangent_cut
+from limetime_env.constants import PLAN_ARRIVAL_TOL_S
 
-ARRIVAL_TOL = 0.05
-"""Exact arrival must meet the deadline within this many seconds (issue 5)."""
+ARRIVAL_TOL = PLAN_ARRIVAL_TOL_S
+"""Exact arrival must meet the deadline within this many seconds (the one owner:
+:data:`limetime_env.constants.PLAN_ARRIVAL_TOL_S`)."""
 
 CUT_TOL = 1e-7
 """A cut is added where the exact time exceeds the model's ``t_i`` by more than this [s]."""

@@ -63,6 +63,8 @@ from expert.exact_cuts import (
 )
 from expert.exact_model import STOP_WORDS, ExactData, ExactLP, TimeBudget
 from limetime_env import Route, Vehicle
+from limetime_env.constants import COMFORT_LAMBDA
+from limetime_env.physics import eta as eta_of
 from limetime_env.physics import interval_coefficients
 from limetime_env.simulator import IntervalStepper, Trajectory, run_stepper
 
@@ -138,42 +140,23 @@ def true_force(
     i: int,
     E0: float,
     E1: float,
-    u_guess: float,
-    slope: float,
     lo: float,
     hi: float,
     tol: float = 1e-7,
 ) -> tuple[float, float]:
     """The constant force that takes the true dynamics of interval ``i`` from ``E0`` exactly
-    to ``E1``, and the time it takes: Newton from ``u_guess`` with the surrogate's slope
-    ``dE1/du`` (the map ``u ↦ E1`` is increasing), safeguarded by bisection on ``[lo, hi]``.
+    to ``E1``, and the time it takes: the simulator's root of the exact step
+    (:meth:`~limetime_env.simulator.IntervalStepper.force_to`) on ``[lo, hi]``, to
+    ``tol · max(E0, E1, 1)`` J/kg.
 
     Returns ``(u, dt)``; ``dt = nan`` when no force in ``[lo, hi]`` reaches ``E1``.
     """
     scale = max(E0, E1, 1.0)
-
-    def residual(u: float) -> tuple[float, float]:
-        r = stepper.step(i, E0, u)
-        if r.stalled:  # stopped short: a negative pseudo end energy, growing with the gap
-            gap = 1.0 - r.distance / stepper.lengths[i]
-            return -scale * max(gap, 1e-12) - (E1 - 0.0), math.inf
-        return r.E1 - E1, r.dt
-
-    u = min(max(u_guess, lo), hi)
-    for _ in range(60):
-        f, dt = residual(u)
-        if abs(f) <= tol * scale:
-            return u, dt
-        if f > 0:
-            hi = u
-        else:
-            lo = u
-        step = u - f / slope
-        u = step if lo < step < hi else 0.5 * (lo + hi)
-        if hi - lo <= 1e-9 * max(1.0, abs(u)):
-            break
-    f, dt = residual(u)
-    return (u, dt) if abs(f) <= 1e-4 * scale else (u, math.nan)
+    u = stepper.force_to(i, E0, E1, lo, hi, tol * scale)
+    r = stepper.step(i, E0, u)
+    if r.stalled or abs(r.E1 - E1) > 1e-4 * scale:
+        return u, math.nan
+    return u, r.dt
 
 
 def _relinearise(
@@ -203,7 +186,7 @@ def _relinearise(
     ref = np.where(np.isfinite(ref), ref, E)
     v_bar = np.maximum(np.sqrt(ref[:-1] + ref[1:]), 0.5)
     c2 = np.asarray(co.c2) + co.c1 / (2.0 * v_bar)
-    eta = np.asarray(data.eta) if fixed_eta else -2.0 * c2 / co.m_rho
+    eta = np.asarray(data.eta) if fixed_eta else eta_of(c2, co.m_rho)
     new = ExactData(**{**{k: getattr(data, k) for k in _FIELDS}, "eta": eta})
     a, k = new.recursion
     c0 = np.array(data.c0, dtype=float)
@@ -215,7 +198,7 @@ def _relinearise(
             E0, E1, force, dt = Er[i], Er[i + 1], u[i], dts[i]
         else:
             E0, E1 = float(E[i]), float(E[i + 1])
-            force, dt = true_force(stepper, i, E0, E1, float(u[i]), 1.0 / k[i], lo, hi)
+            force, dt = true_force(stepper, i, E0, E1, lo, hi)
             if not math.isfinite(dt):
                 continue
         c0[i] = force - k[i] * (E1 - a[i] * E0)
@@ -250,7 +233,7 @@ def solve_general(
     route: Route,
     vehicle: Vehicle,
     *,
-    comfort: float = 500.0,
+    comfort: float = COMFORT_LAMBDA,
     deadline: str = "max",
     arrival_tol: float = ARRIVAL_TOL,
     threads: int | None = None,

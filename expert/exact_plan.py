@@ -223,7 +223,7 @@ def build_exact(problem: Any) -> BuiltModel:
 register_formulation(
     "exact",
     build_exact,
-    description="exact interval times by tangent cuts, checked by the simulator (issue 5)",
+    description="exact interval times by tangent cuts, checked by the simulator",
     options=EXACT_OPTION_NAMES,
     solve=solve_exact_problem,
     replace=True,

@@ -42,6 +42,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from limetime_env.physics import phi, phi_batch
+
 GAUSS_NODES = 24
 """Gauss–Legendre points per integral (the integrands are analytic: error ~ rounding)."""
 
@@ -53,9 +55,7 @@ _Z = 0.5 * (_Z + 1.0)
 _W = 0.5 * _W
 
 
-def phi(eta: float, length: float) -> float:
-    """``φ(L) = (e^{ηL} − 1)/η`` [m] (``= L`` for η = 0)."""
-    return math.expm1(eta * length) / eta if eta != 0.0 else length
+# φ(L) = (e^{ηL} − 1)/η [m] (= L for η = 0): limetime_env.physics.phi
 
 
 @dataclass(frozen=True)
@@ -83,7 +83,7 @@ class IntervalShape:
     def weights(self, s: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(w0(s), w1(s))`` with ``E(s) = w0 E0 + w1 E1`` (module docstring)."""
         s = np.asarray(s, dtype=float)
-        r = s / self.length if self.eta == 0.0 else np.expm1(self.eta * s) / self.eta / self.phi
+        r = s / self.length if self.eta == 0.0 else phi_batch(self.eta, s) / self.phi
         return 1.0 - r, r
 
     def _w(self, x: np.ndarray) -> np.ndarray:

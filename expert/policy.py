@@ -76,7 +76,8 @@ class ExpertPolicy:
             ones (``r1``, power envelope) with the converged surrogate of the open-loop plan
             (:mod:`expert.exact_general`), whose corrections are exact along that plan.
         efficiency_map: Map, preset name or ``None`` (constant efficiencies).
-        comfort: λ [J/N].
+        comfort: λ [J/N]; ``None`` (the default): the vehicle's ``comfort_weight`` (500 for
+            the thesis vehicle, 0 for the others), as :func:`expert.solve` and the environment.
         deadline: ``"max"`` (default) or ``"equal"``.
         arrival_tol: Tolerance of the exact arrival [s].
         max_interval_length: Split the route's segments as the environment does [m].
@@ -89,7 +90,7 @@ class ExpertPolicy:
         vehicle: Vehicle | str = "thesis",
         efficiency_map: EfficiencyMap | str | Path | None = None,
         *,
-        comfort: float = 500.0,
+        comfort: float | None = None,
         deadline: str = "max",
         arrival_tol: float = ARRIVAL_TOL,
         max_interval_length: float | None = None,
@@ -109,6 +110,8 @@ class ExpertPolicy:
                 "constant efficiencies only; drop the efficiency map"
             )
         self.efficiency_map = efficiency_map
+        if comfort is None:
+            comfort = self.vehicle.comfort_weight
         self.comfort = comfort
         self.deadline = deadline
         self.arrival_tol = arrival_tol

@@ -25,7 +25,7 @@ from expert.pwa import PwaTables, fit_pwa, thesis_pwa
 from limetime_env import EfficiencyMap, Route, Vehicle, resolve_route
 from limetime_env.cliutil import show
 from limetime_env.constants import COMFORT_LAMBDA
-from limetime_env.physics import interval_coefficients
+from limetime_env.physics import closed_form_applies, interval_coefficients, phi_batch
 
 THESIS_COMFORT = COMFORT_LAMBDA
 """λ of the thesis and Wang et al. [J per N of force change] (:mod:`limetime_env.constants`)."""
@@ -34,22 +34,19 @@ DEFAULT_COMFORT = THESIS_COMFORT
 """Kept for compatibility: the thesis's λ. The *default* λ of a solve depends on the vehicle,
 see :func:`default_comfort`."""
 
-THESIS_VEHICLE_NAMES = ("thesis",)
-"""Vehicles that follow the thesis's objective convention (energy + λ Σ|Δu|, λ = 500): the
-``thesis`` preset and any vehicle built by :meth:`~limetime_env.Vehicle.from_thesis` with its
-default name."""
-
 
 def default_comfort(vehicle: Vehicle) -> float:
-    """The comfort weight λ [J/N] a solve uses when none is given: the vehicle's convention.
+    """The comfort weight λ [J/N] a solve uses when none is given: the vehicle's convention,
+    :attr:`~limetime_env.Vehicle.comfort_weight` — the field the environment's comfort cost
+    reads too.
 
-    The one place where the default is resolved. The thesis vehicle (name ``"thesis"``, the
-    preset and :meth:`~limetime_env.Vehicle.from_thesis`) follows the thesis and Wang et al.:
-    λ = :data:`THESIS_COMFORT` (500, SPEC §5). Every other vehicle (TTOBench trains, the
-    ``gpops-virm6`` train of the GPOPS-II parity run, custom vehicles) gets λ = 0: those
-    comparisons minimise energy only. An explicit ``comfort=`` always wins.
+    The thesis vehicle (the preset and :meth:`~limetime_env.Vehicle.from_thesis`) follows the
+    thesis and Wang et al.: λ = :data:`THESIS_COMFORT` (500, SPEC §5). Every other vehicle
+    (TTOBench trains, the ``gpops-virm6`` train of the GPOPS-II parity run, custom vehicles)
+    defaults to λ = 0: those comparisons minimise energy only. An explicit ``comfort=``
+    always wins.
     """
-    return THESIS_COMFORT if vehicle.name in THESIS_VEHICLE_NAMES else 0.0
+    return vehicle.comfort_weight
 
 
 OPTIMALITY_GAP = 1e-4
@@ -192,7 +189,7 @@ class Problem:
         PWA tables cover the speeds (:meth:`check_pwa_range`)."""
         self.check_pwa_range()
         veh = self.vehicle
-        if veh.r1 != 0.0 or veh.has_power_limit:
+        if not closed_form_applies(veh):
             raise ValueError(
                 f"the thesis MILP needs the linear closed-form dynamics (SPEC §3): vehicle "
                 f"{veh.name!r} has r1 = {veh.r1:g} N/(m/s) and power limits "
@@ -200,11 +197,10 @@ class Problem:
                 "linear resistance and power envelope, or a formulation for general vehicles"
             )
         co = interval_coefficients(self.route, veh)
-        eta = -2.0 * np.asarray(co.c2) / co.m_rho
+        eta = co.eta
         ds = np.asarray(self.route.lengths)
         A = np.exp(eta * ds)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            phi = np.where(eta != 0.0, np.expm1(eta * ds) / eta, ds)
+        phi = phi_batch(eta, ds)
         return A, phi / co.m_rho, -phi * np.asarray(co.c0) / co.m_rho
 
     @cached_property
@@ -245,9 +241,13 @@ def _resolve_vehicle(vehicle: Vehicle | str | None) -> Vehicle:
     return vehicle if isinstance(vehicle, Vehicle) else Vehicle.preset(str(vehicle))
 
 
-def _resolve_map(emap: EfficiencyMap | str | Path | None) -> EfficiencyMap | None:
+def _resolve_map(emap: EfficiencyMap | str | Path | None, vehicle: Vehicle) -> EfficiencyMap | None:
+    """The map object; ``"auto"``: the vehicle's :attr:`~limetime_env.Vehicle.default_map`
+    (what the environment's ``efficiency_map="auto"`` resolves to)."""
     if emap is None or isinstance(emap, EfficiencyMap):
         return emap
+    if isinstance(emap, str) and emap == "auto":
+        return None if vehicle.default_map is None else EfficiencyMap.load(vehicle.default_map)
     return EfficiencyMap.load(emap)
 
 
@@ -283,7 +283,7 @@ def make_problem(
     if changes:
         rt = rt.replace(**changes)
     veh = _resolve_vehicle(vehicle)
-    emap = _resolve_map(efficiency_map)
+    emap = _resolve_map(efficiency_map, veh)
     pwa = options.get("pwa_regions")
     v_top = min(float(np.max(rt.speed_limits)), veh.max_speed)
     if pwa is None:

@@ -3,7 +3,7 @@
 For each thesis route: the ``literature`` plan (no map: Table 11 "No Eff."), the ``limetime``
 plan with the Table 9 map ("With Eff.") and, unless skipped, the ``limetime-literal`` plan
 (Table 13's "With Eff." formulation as written); and, unless skipped, the ``exact`` formulation
-(issue 5) without and with the map — plans that are on time under the exact dynamics. Every
+without and with the map — plans that are on time under the exact dynamics. Every
 plan is replayed under the exact dynamics. The report (``report.md``) puts our Tables 11, 12 and
 13 beside the thesis's numbers, lists the exact arrival and energy of every plan, compares the
 exact-time plans with the thesis-model plans replayed exactly, and links one six-panel figure
@@ -327,7 +327,7 @@ def _exact_section(runs: dict[tuple[int, str], Run], routes: list[int]) -> list[
     L = [
         "## Exact-time expert (plans true under the exact dynamics)",
         "",
-        '`formulation="exact"` (issue 5): the exact interval time `T_i(E_i, E_{i+1})` by '
+        '`formulation="exact"`: the exact interval time `T_i(E_i, E_{i+1})` by '
         "tangent cuts until the **simulator's** arrival meets the deadline (tolerance "
         f"{ARRIVAL_TOL:g} s), "
         "the same exact energy recursion, objective and λ = 500 as the thesis's plans; with the "

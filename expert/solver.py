@@ -295,8 +295,8 @@ def warm_start(problem: Problem, built: BuiltModel, solver: SolverOptions) -> np
        (:func:`expert.formulations.build_weighted_literature`), complete ``built`` with the new
        forces fixed, keep the better plan.
 
-    On the thesis routes this lands within 0-2 % of the optimum in a few tenths of a second,
-    so even a time-limited solve has a good plan and the branch and bound prunes early.
+    The heuristic plan is close to the optimum on the thesis routes, so
+    even a time-limited solve has a good plan and the branch and bound prunes early.
     """
     if built.energy != "battery" or problem.objective != "energy" or built.cells is None:
         return None

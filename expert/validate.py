@@ -27,12 +27,13 @@ from typing import Any
 import numpy as np
 
 from expert.plan import Plan
-from limetime_env.constants import MJ
+from limetime_env.constants import MJ, PLAN_ARRIVAL_TOL_S
 from limetime_env.simulator import Trajectory, simulate
 
-ARRIVAL_TOL = 0.05
+ARRIVAL_TOL = PLAN_ARRIVAL_TOL_S
 """Arrival within this many seconds of the deadline counts as on time [s]: the one tolerance of
-every expert verdict (the exact formulation's cut loop stops at the same tolerance)."""
+every expert verdict (:data:`limetime_env.constants.PLAN_ARRIVAL_TOL_S`, where the exact
+formulation's cut loop stops too)."""
 
 TRIP_STATUSES = ("on time", "late", "early", "stalled")
 """Values of :attr:`Validation.trip_status`."""

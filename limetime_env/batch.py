@@ -23,8 +23,8 @@ Same model, same branches (SPEC §3, §4):
   edges as one array axis, never over trains). Braking beyond the regenerative force limit is
   friction and recovers nothing.
 
-Speed (``benchmarks/bench_env.py``, 2-core machine): one batched step of 1024 trains with the
-Table 9 map takes about 0.2 ms, ``simulate_batch`` replays 2–4 million intervals per second.
+Speed: ``benchmarks/bench_env.py`` and ``benchmarks/bench_simulator.py`` measure the batched
+step and ``simulate_batch``.
 
 Only thesis-type vehicles are covered (no linear resistance ``r1``, no power envelope): for
 others there is no closed form and :func:`check_closed_form` raises ``ValueError`` naming the
@@ -40,7 +40,9 @@ import numpy as np
 
 from limetime_env.dynamics import E_TOL
 from limetime_env.efficiency_map import EfficiencyMap
-from limetime_env.physics import interval_coefficients
+from limetime_env.physics import closed_form_applies, end_energy, interval_coefficients
+from limetime_env.physics import eta as eta_of
+from limetime_env.physics import phi_batch as phi
 from limetime_env.route import Route
 from limetime_env.vehicle import Vehicle
 
@@ -53,7 +55,8 @@ ATAN_SERIES = 1e-8
 
 
 def check_closed_form(vehicle: Vehicle) -> None:
-    """Raise ``ValueError`` unless the closed form covers ``vehicle`` (r1 = 0, no power limit).
+    """Raise ``ValueError`` unless the closed form covers ``vehicle``
+    (:func:`~limetime_env.physics.closed_form_applies`: r1 = 0, no power limit).
 
     Args:
         vehicle: The vehicle to check.
@@ -62,6 +65,8 @@ def check_closed_form(vehicle: Vehicle) -> None:
         ValueError: Naming the field (``Vehicle.r1``, ``Vehicle.max_traction_power`` or
             ``Vehicle.max_regen_power``) and its value.
     """
+    if closed_form_applies(vehicle):
+        return
     if vehicle.r1 != 0.0:
         raise ValueError(
             f"the batched closed form needs Vehicle.r1 == 0 (no linear resistance), got "
@@ -82,16 +87,7 @@ def check_closed_form(vehicle: Vehicle) -> None:
 # Every formula is evaluated for all trains and the right one picked with np.where, so the
 # branches not taken may divide by zero or take the log of a negative: those warnings are
 # silenced. A branch that no train takes is skipped (a cheap ``any`` test), which changes
-# nothing in the result.
-
-
-def phi(eta: np.ndarray | float, s: np.ndarray | float) -> np.ndarray:
-    """``(e^{ηs} − 1)/η`` elementwise, ``s`` where ``η = 0``."""
-    eta = np.asarray(eta, dtype=float)
-    flat = eta == 0.0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        out = np.expm1(eta * s) / eta
-    return np.where(flat, s, out) if flat.any() else out
+# nothing in the result. ``phi`` is :func:`limetime_env.physics.phi_batch`.
 
 
 def distance_to_energy(
@@ -216,10 +212,10 @@ def linear_motion(
     shape = E0.shape
     b = (u - c0) / m_rho
     if eta is None:
-        eta = np.broadcast_to(-2.0 * np.asarray(c2, dtype=float) / m_rho, shape)
+        eta = np.broadcast_to(eta_of(np.asarray(c2, dtype=float), m_rho), shape)
     d0 = b + eta * E0
     stuck = (E0 <= 0.0) & (d0 <= 0.0)
-    E_end = E0 + d0 * (phi(eta, ds) if phi_ds is None else phi_ds)
+    E_end = end_energy(E0, u, c0, m_rho, eta, phi(eta, ds) if phi_ds is None else phi_ds)
     stalled = E_end < -E_TOL
     E1 = np.maximum(E_end, 0.0)
     distance = np.array(np.broadcast_to(ds, shape), dtype=float)
@@ -465,8 +461,11 @@ class BatchStepper:
         self.vehicle = vehicle
         self.efficiency_map = efficiency_map
         coeffs = interval_coefficients(route, vehicle)
+        self.coefficients = coeffs
         self.c0 = np.array(coeffs.c0, dtype=float)
         self.c2 = np.array(coeffs.c2, dtype=float)
+        self.eta = coeffs.eta
+        self.phi = coeffs.phi
         self.lengths = np.array(route.lengths, dtype=float)
         self.m_rho = float(coeffs.m_rho)
         self.energy = BatchEnergy(vehicle, efficiency_map)
@@ -487,7 +486,10 @@ class BatchStepper:
         E0 = np.asarray(E0, dtype=float)
         u = np.asarray(u, dtype=float)
         c0, c2, ds = self.c0[i], self.c2[i], self.lengths[i]
-        mo = linear_motion(E0, u, c0, c2, self.m_rho, ds)
+        shape = E0.shape
+        eta_i = np.broadcast_to(self.eta[i], shape)
+        phi_i = np.broadcast_to(self.phi[i], shape)
+        mo = linear_motion(E0, u, c0, c2, self.m_rho, ds, eta=eta_i, phi_ds=phi_i)
         wheel, battery = self.energy.constant_force(u, E0, mo.E1, mo.b, mo.eta, mo.distance)
         return StepResult(mo.E1, mo.dt, mo.distance, mo.stalled, wheel, battery)
 

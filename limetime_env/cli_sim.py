@@ -27,8 +27,9 @@ from limetime_env.cliutil import UsageError, positive_float, show
 PROFILES = ("accelerate-cruise-brake", "flat-out")
 
 MAX_INTERVALS = 200_000
-"""Most control intervals ``limetime simulate`` accepts (about 5 s of work on this machine's
-closed form: profile search, simulation and table)."""
+"""Most control intervals ``limetime simulate`` accepts: above it the command refuses with the
+size and a hint instead of working for minutes (profile search, simulation and table are
+linear in the count)."""
 
 PROGRESS_FROM = 20_000
 """Routes with at least this many control intervals show progress bars on stderr."""
@@ -176,14 +177,16 @@ def _simulate(args: argparse.Namespace) -> int:
     if forces is None:
         bar = progress.bar("profile", None)
         update = None if bar is None else bar.update
-        if args.profile == "flat-out":
-            forces = accelerate_cruise_brake(route, vehicle, vehicle.max_speed, progress=update)
-        elif args.cruise_speed is not None:
-            forces = accelerate_cruise_brake(route, vehicle, args.cruise_speed, progress=update)
-        else:
-            forces = on_time_profile(route, vehicle, progress=update)
-        if bar is not None:
-            bar.close()
+        try:
+            if args.profile == "flat-out":
+                forces = accelerate_cruise_brake(route, vehicle, vehicle.max_speed, progress=update)
+            elif args.cruise_speed is not None:
+                forces = accelerate_cruise_brake(route, vehicle, args.cruise_speed, progress=update)
+            else:
+                forces = on_time_profile(route, vehicle, progress=update)
+        finally:  # also on Ctrl-C: the bar's line is cleared before the one-line message
+            if bar is not None:
+                bar.close()
     bar = progress.bar("simulate", route.n)
     try:
         traj = simulate(forces, route, vehicle, emap, progress=None if bar is None else bar.update)

@@ -12,5 +12,10 @@ KWH = 3.6e6
 MJ = 1e6
 """One MJ in J."""
 
+PLAN_ARRIVAL_TOL_S = 0.05
+"""An expert plan is on time when its exact (simulator) arrival is at most this many seconds
+after the deadline: the exact formulation's cut loop stops there, and ``limetime solve``'s
+verdict uses it for every formulation."""
+
 COMFORT_LAMBDA = 500.0
 """Comfort weight λ of SPEC §5 / thesis Table 6 [m]: comfort cost ``λ |u_i − u_{i−1}|`` [J]."""

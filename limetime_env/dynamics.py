@@ -19,7 +19,8 @@ Battery energy with a piecewise-constant map is exact too: the torque is constan
 distances spent in each RPM column follow from the closed-form crossing points
 ``s(E) = log1p(η (E − E0)/d0)/η``.
 
-Everything here is pure: (state, control, parameters) in, numbers out. :mod:`limetime_env.batch`
+Everything here is pure: (state, control, parameters) in, numbers out. The coefficient formulas
+(``η``, ``φ``, the end energy) are :mod:`limetime_env.physics`'s. :mod:`limetime_env.batch`
 holds the numpy-vectorised twin used by the vector environment; tests hold them equal.
 """
 
@@ -27,6 +28,19 @@ from __future__ import annotations
 
 import math
 from typing import NamedTuple
+
+from limetime_env.physics import end_energy, eta, phi
+
+__all__ = [
+    "E_TOL",
+    "IntervalResult",
+    "distance_to_energy",
+    "interval_time",
+    "linear_motion",
+    "map_cells_linear",
+    "motion",
+    "phi",
+]
 
 E_TOL = 1e-9
 """An end energy in [−E_TOL, 0) J/kg counts as stopping exactly at the interval end, not a stall."""
@@ -54,16 +68,6 @@ class IntervalResult(NamedTuple):
     battery: float
     cells: tuple[tuple[int, int, float], ...]
     torque: tuple[float, float]
-
-
-def phi(eta: float, s: float) -> float:
-    """``(e^{ηs} − 1)/η``, continuous at η = 0 (= s)."""
-    return math.expm1(eta * s) / eta if eta != 0.0 else s
-
-
-def end_energy(E0: float, b: float, eta: float, s: float) -> float:
-    """``E(s)`` of the linear ODE from ``E0`` (may be negative: the train stalled before s)."""
-    return E0 + (b + eta * E0) * phi(eta, s)
 
 
 def distance_to_energy(E0: float, E: float, b: float, eta: float) -> float:
@@ -129,12 +133,21 @@ def linear_motion(
         cannot leave standstill) returns the stop distance, the time to it (``inf`` if it
         cannot move at all or creeps to a stop asymptotically) and ``E1 = 0``.
     """
+    k = eta(c2, m_rho)
+    return motion(E0, u, c0, m_rho, k, phi(k, ds), ds)
+
+
+def motion(
+    E0: float, u: float, c0: float, m_rho: float, eta: float, phi_ds: float, ds: float
+) -> tuple[float, float, float, bool]:
+    """:func:`linear_motion` with the interval's ``η`` and ``φ(η, Δs)`` already known (the
+    precomputed :class:`~limetime_env.physics.IntervalCoefficients`; the simulator's hot path).
+    """
     b = (u - c0) / m_rho
-    eta = -2.0 * c2 / m_rho
     d0 = b + eta * E0
     if E0 <= 0.0 and d0 <= 0.0:
         return 0.0, math.inf, 0.0, True
-    E1 = end_energy(E0, b, eta, ds)
+    E1 = end_energy(E0, u, c0, m_rho, eta, phi_ds)
     distance = ds
     stalled = False
     if E1 < -E_TOL:

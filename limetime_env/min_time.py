@@ -37,8 +37,8 @@ import numpy as np
 from scipy.optimize import brentq
 
 from limetime_env.numerical import (
+    AppliedForceLaws,
     Arc,
-    ForceEnvelope,
     ForceLaw,
     balanced,
     guess_speed,
@@ -187,7 +187,7 @@ class _Curve:
 
 
 def _laws(
-    envelope: ForceEnvelope,
+    envelope: AppliedForceLaws,
     command: float,
     c0: float,
     c1: float,
@@ -219,7 +219,7 @@ def minimum_time_profile(route: Route, vehicle: Vehicle) -> MinTimeProfile:
         The :class:`MinTimeProfile`; its ``running_time`` is the minimum running time [s].
     """
     coeffs = interval_coefficients(route, vehicle)
-    envelope = ForceEnvelope(vehicle)
+    envelope = AppliedForceLaws(vehicle)
     n = route.n
     pos = [float(x) for x in route.positions]
     lengths = [float(x) for x in route.lengths]

@@ -51,8 +51,11 @@ _INF = math.inf
 # ---------------------------------------------------------------------------------- vehicle
 
 
-class ForceEnvelope:
+class AppliedForceLaws:
     """The applied and electric force laws of a vehicle as functions of the command.
+
+    Not the environment's :class:`~limetime_env.envs.rules.ForceEnvelope` (the force available
+    at a speed, which scales the actions): this splits one command into its force laws.
 
     :meth:`ranges` cuts the speed axis ``[0, ∞)`` for a command ``u`` into ranges where the
     applied force ``α + β/v`` and the electric (motor) force ``α_e + β_e/v`` keep one formula
@@ -130,7 +133,7 @@ class _Context:
     def __init__(self, stepper: IntervalStepper) -> None:
         veh = stepper.vehicle
         self.vehicle = veh
-        self.envelope = ForceEnvelope(veh)
+        self.envelope = AppliedForceLaws(veh)
         self.c0, self.c2, self.lengths = stepper.c0, stepper.c2, stepper.lengths
         self.c1 = stepper.c1
         self.m_rho = stepper.m_rho
@@ -160,8 +163,8 @@ class _Context:
         """The factored law of interval ``i`` for applied force ``α + β/v``.
 
         Power branches (``β ≠ 0``) do not depend on the command and are cached; the quadratic
-        branches of a command are rebuilt (about 1.5 µs, cheaper than a cache that grows with
-        every new command).
+        branches of a command are rebuilt (cheaper than a cache that grows with every new
+        command).
         """
         if beta == 0.0:
             return ForceLaw(alpha - self.c0[i], 0.0, self.c1, self.c2[i], self.m_rho)

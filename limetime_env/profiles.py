@@ -24,7 +24,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from limetime_env.dynamics import E_TOL, interval_time, phi
+from limetime_env.dynamics import E_TOL, interval_time
+from limetime_env.physics import end_energy, force_to
 from limetime_env.route import Route
 from limetime_env.vehicle import Vehicle
 
@@ -150,8 +151,8 @@ class _Planner:
         self.closed = st.closed_form
         self.u_min, self.u_max = vehicle.u_min, vehicle.u_max
         m_rho = st.m_rho
-        self.eta = tuple(-2.0 * c2 / m_rho for c2 in st.c2)
-        self.phi = tuple(phi(e, ds) for e, ds in zip(self.eta, st.lengths, strict=True))
+        self.eta = st.eta
+        self.phi = st.phi
         self.b_max = tuple((self.u_max - c0) / m_rho for c0 in st.c0)
         self.allow = self._allow()
         if progress is not None:
@@ -213,12 +214,12 @@ class _Planner:
             target = allow[i + 1] if i == n - 1 else min(e_cruise, allow[i + 1])
             eta, ph = etas[i], phis[i]
             b = b_maxs[i]
-            E1 = E + (b + eta * E) * ph
+            E1 = end_energy(E, u_hi, c0s[i], m_rho, eta, ph)
             if E1 <= target:
                 u = u_hi
             else:  # the force whose end energy is the target, within the force range
                 b = (target - E) / ph - eta * E
-                u = c0s[i] + m_rho * b
+                u = force_to(target, E, c0s[i], m_rho, eta, ph)
                 if u < u_lo:
                     u = u_lo
                     b = (u - c0s[i]) / m_rho
@@ -249,7 +250,7 @@ class _Planner:
                     u_lo,
                     u_hi,
                     xtol=1e-13 * (u_hi - u_lo),
-                    guess=st.c0[i] + st.m_rho * ((target - E) / self.phi[i] - self.eta[i] * E),
+                    guess=force_to(target, E, st.c0[i], st.m_rho, self.eta[i], self.phi[i]),
                 )
                 res = st.step(i, E, u)
             forces[i] = u

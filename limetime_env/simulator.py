@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from limetime_env import _validate as check
-from limetime_env.dynamics import IntervalResult, linear_motion
+from limetime_env.dynamics import E_TOL, IntervalResult, motion
 from limetime_env.efficiency_map import EfficiencyMap
 from limetime_env.efficiency_map import preset_names as map_presets
 from limetime_env.energy import EnergyModel
@@ -42,12 +42,17 @@ OVERSPEED_TOL = 1e-6
 PROGRESS_CHUNK = 4096
 """Intervals between two ``progress`` calls of :func:`simulate`."""
 
+FORCE_TOL = 1e-10
+"""Default tolerance [J/kg] on the end energy of :meth:`IntervalStepper.force_to` (general
+vehicles): about 1e-9 N of force on a 500 m interval of the thesis train."""
+
 
 class IntervalStepper:
     """Steps one control interval at a time for a fixed route, vehicle and map.
 
-    Precomputes the interval coefficients and map constants once; :meth:`step` is the hot path
-    of :func:`simulate` and of the environment.
+    Precomputes the interval coefficients (:attr:`coefficients`; ``c0``, ``c2``, ``eta``,
+    ``phi`` and ``lengths`` are their per-interval tuples of Python floats) and the map constants
+    once; :meth:`step` is the hot path of :func:`simulate` and of the environment.
     """
 
     def __init__(
@@ -61,10 +66,12 @@ class IntervalStepper:
         self.c0 = tuple(float(x) for x in coeffs.c0)
         self.c2 = tuple(float(x) for x in coeffs.c2)
         self.c1 = float(coeffs.c1)
+        self.eta = coeffs.etas
+        self.phi = coeffs.phis
         self.lengths = tuple(float(x) for x in route.lengths)
         self.m_rho = coeffs.m_rho
         self.energy = EnergyModel(vehicle, efficiency_map)
-        self.closed_form = vehicle.r1 == 0.0 and not vehicle.has_power_limit
+        self.closed_form = coeffs.closed_form
         self.limits = tuple(min(float(x), vehicle.max_speed) for x in route.speed_limits)
 
     @property
@@ -75,16 +82,102 @@ class IntervalStepper:
     def step(self, i: int, E0: float, u: float) -> IntervalResult:
         """Exact outcome of interval ``i`` entered with energy ``E0`` [J/kg] under force ``u``."""
         if self.closed_form:
-            m_rho, c0, c2, ds = self.m_rho, self.c0[i], self.c2[i], self.lengths[i]
-            E1, dt, dist, stalled = linear_motion(E0, u, c0, c2, m_rho, ds)
+            m_rho, c0, eta = self.m_rho, self.c0[i], self.eta[i]
+            E1, dt, dist, stalled = motion(E0, u, c0, m_rho, eta, self.phi[i], self.lengths[i])
             b = (u - c0) / m_rho
-            eta = -2.0 * c2 / m_rho
             wheel, battery, cells = self.energy.constant_force(u, E0, E1, b, eta, dist)
             trq = u * self.energy.torque_per_force
             return IntervalResult(E1, dt, dist, stalled, wheel, battery, cells, (trq, trq))
         from limetime_env.numerical import numerical_interval
 
         return numerical_interval(self, i, E0, u)
+
+    def force_to(
+        self,
+        i: int,
+        E0: float,
+        E_target: float,
+        u_lo: float,
+        u_hi: float,
+        tol: float = FORCE_TOL,
+    ) -> float:
+        """The constant force in ``[u_lo, u_hi]`` [N] that ends interval ``i`` at ``E_target``
+        [J/kg] from ``E0`` under the exact dynamics.
+
+        Closed form (:meth:`~limetime_env.physics.IntervalCoefficients.force_to`) where it
+        applies; otherwise the root of the exact step (:func:`force_root`, to ``tol`` J/kg). A
+        target out of reach gives the bound that comes closest (``u_hi`` when even it ends at
+        or below the target, ``u_lo`` when even it ends at or above it).
+        """
+        if self.closed_form:
+            u = self.coefficients.force_to(i, E0, E_target)
+            return u_lo if u < u_lo else (u_hi if u > u_hi else u)
+        step = self.step
+
+        def end_state(u: float) -> tuple[float, bool]:
+            r = step(i, E0, u)
+            return r.E1, r.stalled
+
+        e_hi, stalled_hi = end_state(u_hi)
+        if stalled_hi or e_hi <= E_target:
+            return u_hi
+        e_lo, stalled_lo = end_state(u_lo)
+        if not stalled_lo and e_lo >= E_target:
+            return u_lo
+        return force_root(end_state, u_lo, u_hi, E_target, tol)
+
+
+def force_root(
+    end_state: Callable[[float], tuple[float, bool]],
+    u_lo: float,
+    u_hi: float,
+    target: float,
+    tol: float,
+    max_iter: int = 200,
+) -> float:
+    """A force in ``[u_lo, u_hi]`` whose exact end energy is within ``tol`` of ``target``.
+
+    The one root-finder of the force that reaches a target energy (the environment's
+    protection, the drivers' guards, the expert's defect correction all come here, through
+    :meth:`IntervalStepper.force_to` or :func:`limetime_env.envs.rules.bracket_force`).
+
+    ``end_state(u) -> (E1, stalled)`` must be non-decreasing in ``u`` (it is: the comparison
+    principle for the scalar ODE), with ``E1(u_lo) ≤ target`` or a stall, and
+    ``E1(u_hi) > target``. Illinois regula falsi, falling back to bisection while the lower
+    end stalls, until ``|E1 − target| ≤ tol`` without a stall.
+
+    Returns:
+        The accepted force; if ``max_iter`` is reached (the bracket has collapsed onto a
+        discontinuity), the upper end for a stop (``target`` ≤ E_TOL, where below is a stall),
+        else the lower end (never above the target).
+    """
+    e, stalled = end_state(u_lo)
+    g_lo: float | None = None if stalled else e - target
+    e, _ = end_state(u_hi)
+    g_hi = e - target
+    side = 0
+    for _ in range(max_iter):
+        if g_lo is None:
+            u = 0.5 * (u_lo + u_hi)
+        else:
+            u = u_hi - g_hi * (u_hi - u_lo) / (g_hi - g_lo)
+            if not u_lo < u < u_hi:
+                u = 0.5 * (u_lo + u_hi)
+        e, stalled = end_state(u)
+        g = e - target
+        if not stalled and abs(g) <= tol:
+            return u
+        if stalled or g < 0.0:
+            u_lo, g_lo = u, (None if stalled else g)
+            if side == -1 and g_hi is not None:
+                g_hi *= 0.5
+            side = -1
+        else:
+            u_hi, g_hi = u, g
+            if side == 1 and g_lo is not None:
+                g_lo *= 0.5
+            side = 1
+    return u_hi if target <= E_TOL else u_lo
 
 
 @dataclass(frozen=True)

@@ -7,6 +7,13 @@ resistance per unit mass as ``a1 + a2 E`` with ``E = v²/2`` (SPEC §3), which i
 Forces: traction is limited by ``max_traction_force`` and, where given, by the power envelope
 ``u ≤ P_traction / v``. Braking is electric (regenerative, limited by ``max_regen_force`` and
 ``P_regen / v``) plus friction (``max_friction_brake_force``, no energy recovered).
+
+Objective convention: a vehicle also carries how its trips are scored (SPEC §5), read by the
+environment and the expert alike — the comfort weight ``λ`` of ``energy + λ Σ|Δu|``
+(:attr:`Vehicle.comfort_weight`) and the efficiency map used when none is given
+(:attr:`Vehicle.default_map`). The thesis vehicle follows the thesis (λ = 500 m, the Table 9
+map); every other vehicle defaults to energy only with its constant efficiencies (λ = 0, no
+map), as the peers it is compared with do.
 """
 
 from __future__ import annotations
@@ -18,7 +25,10 @@ from typing import Any
 import numpy as np
 
 from limetime_env import _validate as check
-from limetime_env.constants import KMH
+from limetime_env.constants import COMFORT_LAMBDA, KMH
+
+THESIS_MAP = "thesis-table9"
+"""The efficiency map of the thesis's case study (Table 9): the thesis vehicle's default map."""
 
 
 @dataclass(frozen=True)
@@ -46,6 +56,12 @@ class Vehicle:
         max_deceleration: Comfort limit on deceleration [m/s²] (positive), where known.
         tunnel_resistance: ``((cross_section_m2, extra_r2), ...)``: extra quadratic resistance
             [N/(m/s)²] inside a tunnel of that cross section (TTOBench); empty if unknown.
+        comfort_weight: Comfort weight λ [J/N = m] of the objective ``energy + λ Σ|Δu|`` (SPEC
+            §5): the environment's comfort cost and the expert's default ``comfort``. 500 for
+            the thesis vehicle (:meth:`from_thesis`), 0 (energy only) by default.
+        default_map: Efficiency map (preset name or CSV path) used when none is given: the
+            environment's ``efficiency_map="auto"`` and the expert's. ``"thesis-table9"`` for
+            the thesis vehicle, ``None`` (constant efficiencies) by default.
         description: Free text: source of the data and assumptions made.
     """
 
@@ -68,6 +84,8 @@ class Vehicle:
     max_acceleration: float | None = None
     max_deceleration: float | None = None
     tunnel_resistance: tuple[tuple[float, float], ...] = ()
+    comfort_weight: float = 0.0
+    default_map: str | None = None
     description: str = field(default="", compare=False)
 
     def __post_init__(self) -> None:
@@ -122,6 +140,11 @@ class Vehicle:
             coef = check.nonnegative(f"Vehicle.tunnel_resistance[{k}].coefficient", pair[1])
             table.append((area, coef))
         set_(self, "tunnel_resistance", tuple(sorted(table)))
+        set_(
+            self, "comfort_weight", check.nonnegative("Vehicle.comfort_weight", self.comfort_weight)
+        )
+        if self.default_map is not None:
+            set_(self, "default_map", check.text("Vehicle.default_map", self.default_map))
 
     # ------------------------------------------------------------------ derived quantities
     @property
@@ -218,9 +241,13 @@ class Vehicle:
     ) -> Vehicle:
         """Build from the thesis's notation (Table 6): resistance ``m (a1 + a2 E)``, E = v²/2.
 
-        All braking is electric (regenerative), as in the thesis.
+        All braking is electric (regenerative), as in the thesis, and the objective follows
+        the thesis unless ``kwargs`` say otherwise: ``comfort_weight`` λ = 500 m
+        (:data:`~limetime_env.constants.COMFORT_LAMBDA`), ``default_map`` the Table 9 map.
         """
         mass = check.positive("mass", mass)
+        kwargs.setdefault("comfort_weight", COMFORT_LAMBDA)
+        kwargs.setdefault("default_map", THESIS_MAP)
         return cls(
             name=name,
             mass=mass,
@@ -285,7 +312,8 @@ def _thesis() -> Vehicle:
             "Thesis Table 6 (after Wang et al. 2013): m = 7e5 kg, rho = 1.06, resistance "
             "m (0.02 + 4.417e-5 E) with E = v^2/2, V_max = 50 m/s, u in [-3e5, 4e5] N, all "
             "braking regenerative. Wheel radius 0.45 m and gear ratio 3.0 are SPEC §4 choices "
-            "(the thesis gives neither). Efficiencies 1: the literature energy."
+            "(the thesis gives neither). Efficiencies 1: the literature energy. Objective: "
+            "energy + 500 sum|du| (Table 6), map Table 9 when none is given."
         ),
     )
 

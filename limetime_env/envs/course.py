@@ -13,7 +13,6 @@ from pathlib import Path
 
 import numpy as np
 
-from limetime_env.dynamics import phi
 from limetime_env.efficiency_map import EfficiencyMap
 from limetime_env.envs import observation
 from limetime_env.envs.rules import end_bounds
@@ -26,8 +25,9 @@ RouteLike = Route | str | Path
 
 
 def minimum_running_time(route: Route, vehicle: Vehicle) -> float:
-    """The continuous-control lower bound on the running time [s]
-    (:func:`limetime_env.min_time.minimum_running_time`, imported when first needed)."""
+    """The continuous-control lower bound on the running time [s]: the same quantity as
+    :func:`limetime_env.min_time.minimum_running_time`, which it calls (imported when first
+    needed, so that building an environment does not load scipy before it must)."""
     from limetime_env.min_time import minimum_running_time as t_min
 
     return float(t_min(route, vehicle))
@@ -74,7 +74,8 @@ class Course:
         stepper: Its exact :class:`IntervalStepper`.
         n: Number of control intervals N; ``last = N − 1``.
         closed_form: Whether the closed-form protection rule applies (thesis-type vehicle).
-        lengths, c0, c2, eta, phi: Interval data (tuples): Δs_i [m], c0_i [N],
+        coefficients: The route's :class:`~limetime_env.physics.IntervalCoefficients`.
+        lengths, c0, c2, eta, phi: Interval data (the stepper's tuples): Δs_i [m], c0_i [N],
             c2_i [N/(m/s)²], η_i = −2 c2_i/(mρ) [1/m], φ(η_i, Δs_i) [m].
         m_rho: Inertial mass mρ [kg].
         positions: Node positions [m] (N + 1).
@@ -95,6 +96,7 @@ class Course:
         "n",
         "last",
         "closed_form",
+        "coefficients",
         "lengths",
         "c0",
         "c2",
@@ -129,12 +131,13 @@ class Course:
         self.n = stepper.n
         self.last = stepper.n - 1
         self.closed_form = stepper.closed_form
+        self.coefficients = stepper.coefficients
         self.lengths = stepper.lengths
         self.c0 = stepper.c0
         self.c2 = stepper.c2
         self.m_rho = stepper.m_rho
-        self.eta = tuple(-2.0 * c2 / stepper.m_rho for c2 in stepper.c2)
-        self.phi = tuple(phi(e, ds) for e, ds in zip(self.eta, self.lengths, strict=True))
+        self.eta = stepper.eta
+        self.phi = stepper.phi
         self.positions = tuple(float(x) for x in route.positions)
         self.length = self.positions[-1]
         self.limits = stepper.limits

@@ -16,6 +16,7 @@ from limetime_env.envs import observation, rendering, rules
 from limetime_env.envs.course import Course, RouteLike, prepare_course
 from limetime_env.envs.rules import FULL_BRAKE, LIMIT, MJ, NONE, SPEED_TOL, STOP, ForceEnvelope
 from limetime_env.envs.sampler import RandomRouteSampler
+from limetime_env.physics import end_energy
 from limetime_env.route import Route
 from limetime_env.vehicle import Vehicle
 
@@ -118,15 +119,17 @@ class LiMETIMEEnv(gym.Env[np.ndarray, np.ndarray]):
     | Term         | Cost c_k                                              | Unit   | w_k |
     |--------------|-------------------------------------------------------|--------|-----|
     | energy       | battery energy of the interval (regeneration < 0)     | MJ     | 1   |
-    | comfort      | λ · abs(u_i − u_i−1), λ = 500 m (SPEC §5) (*)         | MJ     | 1   |
+    | comfort      | λ · abs(u_i − u_i−1), λ = vehicle.comfort_weight (*)  | MJ     | 1   |
     | lateness     | max(0, t − T) at the end (at a stall: time so far)    | s      | 10  |
     | intervention | protection's force change × Δs: abs(u − u_req) Δs     | MJ     | 0.1 |
     | overspeed    | speed above the bound full braking could not prevent  | m/s    | 100 |
     | stall        | 1 + remaining distance in km, at a stall              | 1 + km | 100 |
     | overrun      | speed above v_end at the stopping point               | m/s    | 100 |
 
-    (*) 0 at the first step unless ``options["previous_force"]`` is given. With the default
-    weights the return of an episode that replays a feasible plan's forces is
+    (*) 0 at the first step unless ``options["previous_force"]`` is given. λ [m = J/N] is the
+    vehicle's objective convention (SPEC §5: 500 m for the thesis vehicle, 0 — energy only —
+    for the others), the same field the expert's default comfort weight reads. With the
+    default weights and map the return of an episode that replays a feasible plan's forces is
     ``−(E_battery + λ Σ|Δu|) / 1 MJ``, minus the plan's objective (SPEC §5).
 
     ## Info
@@ -167,7 +170,8 @@ class LiMETIMEEnv(gym.Env[np.ndarray, np.ndarray]):
     * ``vehicle``: preset name or :class:`Vehicle` (default ``"thesis"``).
     * ``efficiency_map``: preset name, CSV path, :class:`EfficiencyMap`, or ``None`` (the
       vehicle's constant efficiencies: the literature energy for the thesis vehicle). The
-      default ``"auto"`` is the Table 9 map for the thesis vehicle and ``None`` otherwise.
+      default ``"auto"`` is the vehicle's ``default_map`` (``"thesis-table9"`` for the thesis
+      vehicle, ``None`` for the others).
     * ``reward_weights``: dict of term → weight overriding the defaults (unknown terms raise).
     * ``lookahead``: number ``k`` of intervals ahead in the observation (default 5).
     * ``max_interval_length``: split segments into control intervals of at most this many
@@ -224,6 +228,7 @@ class LiMETIMEEnv(gym.Env[np.ndarray, np.ndarray]):
                 )
         self.max_interval_length = max_interval_length
         self._envelope = ForceEnvelope.of(self.vehicle)
+        self._comfort_weight = self.vehicle.comfort_weight
         self._v_max = self.vehicle.max_speed
         self._weights = tuple(self.reward_weights[k] for k in rules.REWARD_TERMS)
         low, high = observation.bounds(self.lookahead)
@@ -341,7 +346,7 @@ class LiMETIMEEnv(gym.Env[np.ndarray, np.ndarray]):
         f_brake = env.braking(v0)
         u_req = a * env.traction(v0) if a >= 0.0 else a * f_brake
         if c.closed_form and (
-            E0 + ((u_req - c.c0[i]) / c.m_rho + c.eta[i] * E0) * c.phi[i] <= c.triggers[i]
+            end_energy(E0, u_req, c.c0[i], c.m_rho, c.eta[i], c.phi[i]) <= c.triggers[i]
         ):
             u, kind = u_req, NONE  # the fast path of rule 1/2: no intervention needed
         else:
@@ -358,7 +363,7 @@ class LiMETIMEEnv(gym.Env[np.ndarray, np.ndarray]):
         w_energy, w_comfort, w_late, w_interv, w_over, w_stall, w_overrun = self._weights
         u_prev = self._u_prev
         c_energy = battery / MJ
-        c_comfort = 0.0 if u_prev is None else rules.COMFORT_LAMBDA * abs(u - u_prev) / MJ
+        c_comfort = rules.comfort_cost(u, u_prev, self._comfort_weight)
         c_late = c_interv = c_over = c_stall = c_overrun = 0.0
         if kind:
             c_interv = abs(u - u_req) * dist / MJ
@@ -488,10 +493,9 @@ class LiMETIMEEnv(gym.Env[np.ndarray, np.ndarray]):
         """The force applied for ``u_req`` and the intervention kind (rules 1 and 2)."""
         trigger = c.triggers[i]
         if c.closed_form:
-            m_rho, c0, eta = c.m_rho, c.c0[i], c.eta[i]
-            if E0 + ((u_req - c0) / m_rho + eta * E0) * c.phi[i] <= trigger:
+            if end_energy(E0, u_req, c.c0[i], c.m_rho, c.eta[i], c.phi[i]) <= trigger:
                 return u_req, NONE
-            u = rules.closed_form_force(E0, c.targets[i], c0, c.c2[i], m_rho, c.lengths[i])
+            u = c.coefficients.force_to(i, E0, c.targets[i])
         else:
             step = c.stepper.step
             res = step(i, E0, u_req)
@@ -560,7 +564,7 @@ def _efficiency_map(
     if efficiency_map is None or isinstance(efficiency_map, EfficiencyMap):
         return efficiency_map
     if isinstance(efficiency_map, str) and efficiency_map == "auto":
-        return EfficiencyMap.preset("thesis-table9") if vehicle.name == "thesis" else None
+        return None if vehicle.default_map is None else EfficiencyMap.load(vehicle.default_map)
     if isinstance(efficiency_map, str | Path):
         return EfficiencyMap.load(efficiency_map)
     raise ValueError(

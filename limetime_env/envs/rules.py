@@ -17,9 +17,11 @@ import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
-from limetime_env.constants import COMFORT_LAMBDA
-from limetime_env.dynamics import E_TOL, phi
-from limetime_env.simulator import OVERSPEED_TOL
+from limetime_env.constants import COMFORT_LAMBDA as COMFORT_LAMBDA
+from limetime_env.constants import MJ as _MJ
+from limetime_env.dynamics import E_TOL
+from limetime_env.physics import eta, force_to, phi
+from limetime_env.simulator import OVERSPEED_TOL, force_root
 from limetime_env.vehicle import Vehicle
 
 SPEED_TOL = OVERSPEED_TOL
@@ -29,8 +31,8 @@ STOP_SHORT_TOL = 0.01
 """A train that comes to a halt at most this far [m] before the final stopping point has
 arrived (numerical noise of a replayed plan, far below a platform's stopping accuracy)."""
 
-MJ = 1e6
-"""One MJ in J (reward unit)."""
+MJ = _MJ
+"""One MJ in J (reward unit; :data:`limetime_env.constants.MJ`)."""
 
 # Intervention kinds reported in ``info["intervention_kind"]``.
 NONE = ""
@@ -66,7 +68,8 @@ DEFAULT_REWARD_WEIGHTS: Mapping[str, float] = {
 """Default weights ``w_k`` (reward ``= −Σ_k w_k c_k``, each cost ``c_k`` in its unit):
 
 * energy [MJ⁻¹ · MJ]: 1 — battery energy of the interval,
-* comfort [–]: 1 — ``λ |Δu|`` in MJ,
+* comfort [–]: 1 — ``λ |Δu|`` in MJ, λ the vehicle's ``comfort_weight`` (500 m for the
+  thesis vehicle, 0 for the others),
 * lateness [MJ/s]: 10 — seconds late at arrival (above the deadline's shadow price on the
   thesis routes, so being late never pays),
 * intervention [–]: 0.1 — work ``|Δu| Δs`` [MJ] of the force the protection system changed,
@@ -221,10 +224,12 @@ def closed_form_force(
     """The constant force whose closed-form trajectory ends at ``E_target`` (SPEC §3).
 
     ``E1 = E0 + (b + η E0) φ(η, Δs)`` with ``b = (u − c0)/(mρ)`` and ``η = −2 c2/(mρ)`` is
-    linear in ``u``, so ``u = c0 + mρ ((E_target − E0)/φ(η, Δs) − η E0)``.
+    linear in ``u``, so ``u = c0 + mρ ((E_target − E0)/φ(η, Δs) − η E0)``
+    (:func:`limetime_env.physics.force_to`; a route's intervals have it precomputed as
+    :meth:`~limetime_env.physics.IntervalCoefficients.force_to`).
     """
-    eta = -2.0 * c2 / m_rho
-    return c0 + m_rho * ((E_target - E0) / phi(eta, ds) - eta * E0)
+    k = eta(c2, m_rho)
+    return force_to(E_target, E0, c0, m_rho, k, phi(k, ds))
 
 
 def bracket_force(
@@ -237,50 +242,24 @@ def bracket_force(
 ) -> float:
     """A force in ``[u_lo, u_hi]`` whose exact end energy meets ``target`` (general vehicles).
 
-    ``end_state(u) -> (E1, stalled)`` must be non-decreasing in ``u`` (it is: the comparison
-    principle for the scalar ODE), with ``E1(u_lo) ≤ target`` or a stall, and
-    ``E1(u_hi) > trigger``. Illinois regula falsi, falling back to bisection while the lower
-    end stalls, until ``|E1 − target| ≤ trigger − target`` without a stall.
+    ``end_state(u) -> (E1, stalled)`` must be non-decreasing in ``u``, with
+    ``E1(u_lo) ≤ target`` or a stall, and ``E1(u_hi) > trigger``: the root of
+    :func:`limetime_env.simulator.force_root` to the tolerance ``trigger − target``, i.e.
+    until ``|E1 − target| ≤ trigger − target`` without a stall.
 
     Returns:
         The accepted force; if ``max_iter`` is reached (the bracket has collapsed onto a
         discontinuity), the upper end for a stop (``target`` ≤ E_TOL, where below is a stall),
         else the lower end (never above the speed bound).
     """
-    tol = trigger - target
-    e, stalled = end_state(u_lo)
-    g_lo: float | None = None if stalled else e - target
-    e, _ = end_state(u_hi)
-    g_hi = e - target
-    side = 0
-    for _ in range(max_iter):
-        if g_lo is None:
-            u = 0.5 * (u_lo + u_hi)
-        else:
-            u = u_hi - g_hi * (u_hi - u_lo) / (g_hi - g_lo)
-            if not u_lo < u < u_hi:
-                u = 0.5 * (u_lo + u_hi)
-        e, stalled = end_state(u)
-        g = e - target
-        if not stalled and abs(g) <= tol:
-            return u
-        if stalled or g < 0.0:
-            u_lo, g_lo = u, (None if stalled else g)
-            if side == -1 and g_hi is not None:
-                g_hi *= 0.5
-            side = -1
-        else:
-            u_hi, g_hi = u, g
-            if side == 1 and g_lo is not None:
-                g_lo *= 0.5
-            side = 1
-    return u_hi if target <= E_TOL else u_lo
+    return force_root(end_state, u_lo, u_hi, target, trigger - target, max_iter)
 
 
 # ---------------------------------------------------------------------------- cost terms
-def comfort_cost(u: float, u_prev: float | None) -> float:
-    """Comfort ``λ |u − u_prev|`` [MJ] (SPEC §5); 0 without a previous force."""
-    return 0.0 if u_prev is None else COMFORT_LAMBDA * abs(u - u_prev) / MJ
+def comfort_cost(u: float, u_prev: float | None, weight: float) -> float:
+    """Comfort ``λ |u − u_prev|`` [MJ] (SPEC §5) with ``λ = weight`` [J/N] (the vehicle's
+    :attr:`~limetime_env.vehicle.Vehicle.comfort_weight`); 0 without a previous force."""
+    return 0.0 if u_prev is None else weight * abs(u - u_prev) / MJ
 
 
 def lateness(t: float, trip_time: float) -> float:

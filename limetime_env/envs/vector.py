@@ -12,12 +12,12 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from limetime_env import batch
-from limetime_env.constants import COMFORT_LAMBDA
 from limetime_env.efficiency_map import EfficiencyMap
 from limetime_env.envs import observation, rules
 from limetime_env.envs.course import Course, RouteLike, prepare_course
 from limetime_env.envs.limetime_env import RESET_OPTIONS, _efficiency_map, _vehicle
 from limetime_env.envs.rules import MJ, SPEED_TOL, STOP_SHORT_TOL, ForceEnvelope
+from limetime_env.physics import end_energy, force_to
 from limetime_env.vehicle import Vehicle
 
 INTERVENTION_KINDS = np.array([rules.NONE, rules.LIMIT, rules.STOP, rules.FULL_BRAKE])
@@ -133,7 +133,7 @@ class LiMETIMEVectorEnv(VectorEnv):
     closed form (no linear resistance ``r1``, no power limit — the thesis vehicle), with or
     without a map. A route sampler raises ``NotImplementedError``: routes of different
     lengths would need padded per-train tables, and the sampler's deadline (a minimum
-    running time, ~30 ms per route) would dominate anyway, so batching would gain nothing over
+    running time per route) would dominate anyway, so batching would gain nothing over
     ``vectorization_mode="sync"``. Other vehicles raise ``ValueError`` naming the field.
     Rendering is not offered (``render_mode`` must be None). Note that ``gym.make_vec``
     picks this class whenever no ``vectorization_mode`` is given.
@@ -238,6 +238,7 @@ class LiMETIMEVectorEnv(VectorEnv):
         self._table = np.array(c.table, dtype=np.float32)
         env = ForceEnvelope.of(self.vehicle)
         self._envelope = env
+        self._comfort_weight = self.vehicle.comfort_weight
         self._traction = env.traction(0.0)  # no power limit: the same at every speed
         self._brake = env.braking(0.0)
         self._weights = np.array([self.reward_weights[k] for k in rules.REWARD_TERMS])[:, None]
@@ -408,25 +409,27 @@ class LiMETIMEVectorEnv(VectorEnv):
 
         A train whose requested force would end its interval above the trigger energy gets
         the force ``c0 + mρ ((Ē − E0)/φ − η E0)`` that ends exactly at the target ``Ē``
-        (``rules.closed_form_force``), or full braking if that is below the braking limit.
+        (:func:`limetime_env.physics.force_to`), or full braking if that is below the braking
+        limit.
 
         Returns:
             ``(u, kind, full)``: applied force [N], intervention code (0 none, 1 speed
             limit, 2 stop, 3 full brake) and the full-braking mask.
         """
         m_rho, u_floor = self._m_rho, -self._brake
-        intervene = E0 + ((u_req - c0) / m_rho + eta * E0) * ph > trig
+        intervene = end_energy(E0, u_req, c0, m_rho, eta, ph) > trig
         if not intervene.any():
             return u_req, self._no_kind, intervene
-        u_cf = c0 + m_rho * ((self._targets[i] - E0) / ph - eta * E0)
+        u_cf = force_to(self._targets[i], E0, c0, m_rho, eta, ph)
         full = intervene & (u_cf < u_floor)
         u = np.where(intervene, np.where(full, u_floor, u_cf), u_req)
         kind = np.where(intervene, np.where(full, _FULL, np.where(last, _STOP, _LIMIT)), 0)
         return u, kind, full
 
     def _comfort(self, u: np.ndarray, u_prev: np.ndarray, has_prev: np.ndarray) -> np.ndarray:
-        """Comfort cost ``λ |u − u_prev|`` [MJ], 0 without a previous force."""
-        comfort = COMFORT_LAMBDA * np.abs(u - u_prev) / MJ
+        """Comfort cost ``λ |u − u_prev|`` [MJ] (λ the vehicle's ``comfort_weight``), 0 without
+        a previous force."""
+        comfort = self._comfort_weight * np.abs(u - u_prev) / MJ
         return comfort if has_prev.all() else np.where(has_prev != 0.0, comfort, 0.0)
 
     def _lateness(self, done: np.ndarray, t1: np.ndarray) -> np.ndarray:

@@ -54,8 +54,8 @@ def test_default_comfort_is_the_vehicles_convention() -> None:
     built = Vehicle.from_thesis(
         mass=7e5, rho=1.06, a1=0.02, a2=4.417e-5, u_max=4e5, u_min=-3e5, v_max=50.0
     )
-    assert default_comfort(built) == 500.0  # from_thesis: name "thesis"
-    assert default_comfort(thesis.replace(name="custom")) == 0.0
+    assert default_comfort(built) == 500.0  # from_thesis: the thesis's convention
+    assert default_comfort(thesis.replace(comfort_weight=0.0)) == 0.0  # a field, not the name
 
 
 def test_make_problem_resolves_comfort_and_explicit_wins() -> None:

@@ -90,7 +90,7 @@ def test_efficiency_map_auto_none_and_explicit():
     assert LiMETIMEEnv(efficiency_map=None).efficiency_map is None
     table2 = EfficiencyMap.preset("thesis-table2")
     assert LiMETIMEEnv(efficiency_map=table2).efficiency_map is table2
-    other = THESIS.replace(name="other")
+    other = THESIS.replace(name="other", default_map=None)  # the convention is a field
     assert LiMETIMEEnv(vehicle=other).efficiency_map is None
 
 
