@@ -5,24 +5,11 @@ as ``thesis-1``, ``ttobench:<id>`` or a JSON file) or as ``random`` (``random:<s
 fixed sampler seed): a :class:`RouteMixture` of the environment's ``RandomRouteSampler`` that
 draws a new route at every reset. ``--map none`` gives the literature energy (no map).
 
-Vectorisation. :func:`make_vec` builds a ``DummyVecEnv`` unless told otherwise: one environment
-step takes ~10 µs, so SubprocVecEnv's inter-process round trip (~100–600 µs per step) costs far
-more than it parallelises on 2 cores. Measured with :func:`measure_vec_envs`
-(``python -m agents.envs``: thesis route 1, Table 9 map, random actions, steps per second summed
-over the envs, Monitor wrapper included), on this 2-core machine while it was shared:
-
-=========== ========== ========== ========== ==========
-vec env      1 env      2 envs     4 envs     8 envs
-=========== ========== ========== ========== ==========
-dummy        11 000     12 400     14 800     13 700
-subproc       4 800      3 800      4 500      5 900
-=========== ========== ========== ========== ==========
-
-(load average ~3; a second run at load ~5 gave dummy 11 900 / 12 300 / 6 500 / 11 000 and
-subproc 1 500 / 2 200 / 3 300 / 5 300; ``benchmarks/bench_agents.py`` on a quieter machine:
-dummy 17 400 (1) / 21 900 (4) / 26 900 (8), subproc 3 600 / 3 400 / 5 300). DummyVecEnv is
-2–8× faster at every size, so it is the default; ``--vec-env subproc`` remains available
-for expensive environments (e.g. TTOBench vehicles without a closed form).
+Vectorisation. :func:`make_vec` builds a ``DummyVecEnv`` unless told otherwise: an environment
+step is far cheaper than SubprocVecEnv's inter-process round trip, so the subprocesses cost
+more than they parallelise; ``--vec-env subproc`` remains available for expensive environments
+(e.g. TTOBench vehicles without a closed form). :func:`measure_vec_envs` measures both
+(``python -m agents.envs``; ``benchmarks/bench_agents.py`` prints the table).
 """
 
 from __future__ import annotations

@@ -14,7 +14,7 @@ environment's observation in this order:
 
 the minimum running time from the current state to the end
 (:func:`limetime_env.min_time.minimum_running_time` on the remaining segments, starting at the
-current speed; ~0.7 ms) over the time left: ``p ≈ 1`` means flat out is just in time, ``p > 1``
+current speed) over the time left: ``p ≈ 1`` means flat out is just in time, ``p > 1``
 that the train is late whatever it does, small ``p`` a slack timetable (0 at the end).
 
 ``route_preview: true`` — :data:`PREVIEW_NAMES`, from the route and the position alone:

@@ -304,10 +304,10 @@ def pretrain(
 ) -> dict[str, Any]:
     """Clone the literature-energy expert first (BC + ``pretrain_rounds`` DAgger rounds).
 
-    The exact formulation *without* the map solves in ~0.05 s instead of seconds, so it covers
-    many more routes and learner states; its plans have the same structure (accelerate,
-    cruise, coast, brake, and catch up when late), which the map expert's demonstrations then
-    refine. The map-less plans score 4–7 % worse under the map, so they only pretrain.
+    The exact formulation *without* the map solves far faster than with it, so it covers many
+    more routes and learner states; its plans have the same structure (accelerate, cruise,
+    coast, brake, and catch up when late), which the map expert's demonstrations then refine.
+    They are not optimal under the map, so they only pretrain.
     """
     start = time.perf_counter()
     config = args.env_config

@@ -1,54 +1,55 @@
 """The agents' headline results, reproducible by one command::
 
-    python -m agents.results --out results        # or: limetime results --out results
+    limetime results --out results                 # or: python -m agents.results --out results
+    limetime results --out smoke --quick           # the same with the quick profile's budgets
+    limetime results --config my.yml --out mine    # another experiment file
 
-Three parts, each writing ``<out>/<part>.json`` and its run folders; the command then prints
-one table from every part found in ``<out>`` (so parts may also run separately, e.g. in two
-parallel processes ``--only rl --only imitation`` and ``--only random``, then
-``--only report``; about 70 minutes that way on this 2-core machine, the random part the
-longest; the rl part stops after :data:`RL_MINUTES`):
+The experiment is data: ``--config`` names a YAML file or a shipped experiment
+(:mod:`agents.experiments`; default ``headline``), resolved with its profile into one
+:class:`agents.experiments.ExperimentConfig`; each part records that resolved config in its
+JSON. Three parts, each writing ``<out>/<part>.json`` and its run folders; the command then
+prints one table from every part found in ``<out>`` (so parts may also run separately, e.g.
+``--only rl --only imitation`` and ``--only random`` in two processes, then ``--only report``):
 
-* ``rl`` — thesis route 1, Table 9 map: PPO trained **from scratch** for at most
-  :data:`RL_MINUTES` minutes of wall time on this machine (torch 1 thread), evaluated with the
-  deterministic policy; the checkpoint kept is the best evaluation during training (all
-  episodes on time first, then the lowest objective) — the run folder also holds the final one.
-* ``imitation`` — behaviour cloning on expert demonstrations (the route start and random
-  start states near the expert's path), then DAgger rounds in which the expert restarts from
-  states the clone visited, on route 1; then PPO fine-tuning of the DAgger clone (2 min).
-* ``random`` — a clone trained on **random routes only** (:class:`agents.envs.RouteMixture`),
-  observing the rest of the trip too (:data:`RANDOM_HYPERPARAMS`: time pressure and route
-  preview, :mod:`agents.features`; and the station-approach controller,
-  :func:`agents.forces.approach_action`, share chosen on :func:`validation_routes` by
-  ``--approach-sweep``): pretrained on 400 routes of the fast map-less exact
-  expert, then 110 expert demonstrations and nine DAgger rounds of 300 labelled states with
-  the map (fixed counts, so the result does not depend on the machine's load; the labels aim
-  :data:`RANDOM_LABEL_MARGIN_S` early); then three fresh networks fit on all the aggregated
-  labels, whose mean action drives (:func:`agents.imitation.fit_ensemble`). Evaluated on
-  thesis routes 2–6 it never saw and on 10 held-out random routes (:func:`held_out_routes`),
-  the DAgger network alone and the rule-based driver alongside. A finished DAgger stage in
-  ``<out>/dagger-random`` with the same arguments is reused (:func:`finished_clone`).
+* ``rl`` — one route: an algorithm trained **from scratch** within a wall-time cap, evaluated
+  with the deterministic policy; the checkpoint kept is the best evaluation during training
+  (all episodes on time first, then the lowest objective) — the run folder also holds the
+  final one.
+* ``imitation`` — behaviour cloning on expert demonstrations (the route start and random start
+  states near the expert's path), then DAgger rounds in which the expert restarts from states
+  the clone visited; then PPO fine-tuning of the DAgger clone.
+* ``random`` — a clone trained on **random routes only** (:class:`agents.envs.RouteMixture`)
+  with the features and driver settings of its hyperparameters (time pressure, route preview:
+  :mod:`agents.features`; the station-approach controller,
+  :func:`agents.forces.approach_action`, whose share ``--approach-sweep`` compares on
+  :func:`validation_routes`): pretrained on routes of the fast map-less exact expert, then
+  expert demonstrations and DAgger rounds with the map, the labels aimed
+  ``label_margin_s`` early; then fresh networks fit on all the aggregated labels, whose mean
+  action drives (:func:`agents.imitation.fit_ensemble`). Evaluated on the config's
+  ``eval_routes``, which it never saw, and on held-out random routes
+  (:func:`held_out_routes`), the DAgger network alone and the rule-based driver alongside. A
+  finished DAgger stage in ``<out>/dagger-random`` with the same arguments is reused
+  (:func:`finished_clone`).
 
-The run is resumable: a part writes its JSON only once finished, and ``--out`` on the
-folder of a results run keeps the parts finished there and runs the others
+The run is resumable: a part writes its JSON only once finished, and ``--out`` on the folder of
+a results run keeps the parts finished there with the same config and runs the others
 (:mod:`agents.results_args`, which also holds the options; ``--overwrite`` runs finished parts
 again, ``--only`` runs the parts it names). Every file is written atomically.
 
 Every number is measured by :func:`agents.evaluate.evaluate_policy` in the environment, with
-the exact expert's replayed plan as yardstick (``gap_pct``). Nothing is tuned on the
-evaluation routes except where stated: the best-checkpoint choice of the ``rl`` and fine-tuning
-runs uses their training route, which is also their evaluation route (a single fixed route is
-the task there); the random-route ranges were widened to contain the deadline factors,
-interval lengths, grades and limits of the thesis routes (:class:`agents.envs.RouteMixture`),
-and the random part's settings were reached over pilot runs evaluated on routes 2–6 (README).
-Learned drivers keep the stop, arrival and braking-curve guards of
-:class:`agents.drivers.SB3Driver`; rows marked "stop guard only" show them without the latter
-two. A row whose trips failed says so (``failed (stalled at 1757.9 m)``, ``n_failed``); its
-means count only the completed trips (:class:`agents.evaluate.Evaluation`).
+the exact expert's replayed plan as yardstick (``gap_pct``). The best-checkpoint choice of the
+``rl`` and fine-tuning runs uses their training route, which is also their evaluation route (a
+single fixed route is the task there). Learned drivers keep the stop, arrival and
+braking-curve guards of :class:`agents.drivers.SB3Driver`; rows marked "stop guard only" show
+them without the latter two. A row whose trips failed says so (``failed (stalled at …)``,
+``n_failed``); its means count only the completed trips (:class:`agents.evaluate.Evaluation`).
+How the shipped values were reached, and the runs behind them: ``docs/results/README.md``.
 """
 
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 import sys
 import time
@@ -61,8 +62,16 @@ import numpy as np
 
 from agents.envs import EnvConfig
 from agents.evaluate import ON_TIME_TOL_S, Evaluation, ExpertReferences, evaluate_on_routes
+from agents.experiments import ExperimentConfig, load_experiment, part_view
 from agents.report import comparison_table, speed_profile_figure
-from agents.results_args import PARTS, RUN_MARKER, add_arguments, check_out, part_record
+from agents.results_args import (
+    PARTS,
+    RUN_MARKER,
+    add_arguments,
+    check_out,
+    experiment_from_args,
+    part_record,
+)
 from limetime_env._validate import json_ready
 from limetime_env.cliutil import (
     EXIT_INTERRUPTED,
@@ -70,259 +79,187 @@ from limetime_env.cliutil import (
     OneLineParser,
     UsageError,
     atomic_write_text,
+    show,
 )
 from limetime_env.route import Route
 
 __all__ = ["PARTS", "add_arguments", "finished_clone", "report", "run_results"]
 
-RL_MINUTES = 14.0
-"""Wall-time cap of the from-scratch RL run [min], evaluations and the expert reference solve
-included (the target allows 15)."""
 
-RL_ALGO = "ppo"
-"""Algorithm of the from-scratch run (SAC/TD3/TQC run ~100 steps/s here, too few in 15 min)."""
+# ------------------------------------------------------------------- the runs of each part
+def rl_args(config: ExperimentConfig, out: Path) -> Any:
+    """The :class:`agents.train.TrainArgs` of the ``rl`` part's run in ``out``."""
+    from agents.train import TrainArgs
 
-RL_TIMESTEPS = 2_000_000
-"""Step budget of the RL run: the linear learning-rate schedule reaches 0 here (~3000 steps/s
-on this machine when it is not shared; the wall-time cap ends the run first otherwise)."""
-
-CLONE_HYPERPARAMS: dict[str, Any] = {
-    "policy_kwargs.net_arch": [256, 256],
-    "policy_kwargs.activation_fn": "relu",
-    "policy_kwargs.log_std_init": -3.0,
-    "hold_tolerance": 0.005,
-}
-"""The clones' PPO policy: a network BC fits to ~0.006 action RMSE (64×64 tanh: ~0.03), and a
-small action spread (MSE cloning leaves it alone) so that fine-tuning explores near the clone,
-and a 2 kN hold deadband (0.005 of u_max) against the network's jitter when it keeps the force."""
-
-RANDOM_HYPERPARAMS: dict[str, Any] = {
-    **CLONE_HYPERPARAMS,
-    "time_pressure": True,
-    "route_preview": True,
-    "approach_brake": 0.25,
-}
-"""The random-route clone: the clones' policy, observing the rest of the trip too
-(:mod:`agents.features`: time pressure and route preview), which a driver of unseen lines
-needs and a single-route clone does not, with the station-approach controller
-(:func:`agents.forces.approach_action`) taking over once the network brakes a quarter of the
-constant stopping brake. The share was chosen on 24 validation random routes (seed 777, not
-the held-out ones, no thesis route): the clone of 17 Dec scored +9.39 % there without the
-controller, +8.31 % with share 0.25, +8.43 % with 0.5, +8.73 % with 1.0."""
-
-RANDOM_LABEL_MARGIN_S = 0.5
-"""The random-route clone's labeller plans for the deadline minus this [s]: a clone's timing
-error of about a second is then absorbed within the on-time tolerance (1 s) instead of half
-its trips landing just beyond it. Its price in the labels' objective, measured on the 10
-held-out random routes (:func:`held_out_routes`): 0.05–0.65 % for 1 s, 0.10–1.32 % for 2 s,
-linear, so about 0.02–0.33 % for 0.5 s (most on short tight trips)."""
-
-FINETUNE_HYPERPARAMS: dict[str, Any] = {**CLONE_HYPERPARAMS, "learning_rate": 1.0e-4}
-"""PPO fine-tuning of the DAgger clone: the clone's network, a small step."""
-
-THESIS_MAP = "thesis-table9"
-HELD_OUT_SEED = 20_261_212
-"""Seed of the held-out random routes (:func:`held_out_routes`)."""
-VALIDATION_SEED = 777
-"""Seed of the validation random routes (:func:`validation_routes`), on which driver settings
-are chosen: neither the thesis routes nor the held-out ones."""
-
-UNSEEN_ROUTES = ("thesis-2", "thesis-3", "thesis-4", "thesis-5", "thesis-6")
-
-
-def _budget(quick: bool) -> dict[str, Any]:
-    if quick:
-        return {
-            "rl_minutes": 0.2,
-            "rl_steps": 2_000,
-            "rl_eval": 1_000,
-            "demo_episodes": 2,
-            "dagger_rounds": 1,
-            "dagger_episodes": 2,
-            "epochs": 20,
-            "finetune_minutes": 0.1,
-            "random_episodes": 2,
-            "random_demo_minutes": 0.5,
-            "random_round_minutes": 0.3,
-            "random_rounds": 1,
-            "random_dagger_episodes": 2,
-            "random_epochs": 5,
-            "ensemble_members": 2,
-            "ensemble_epochs": 2,
-            "pretrain_episodes": 10,
-            "pretrain_epochs": 5,
-            "held_out_routes": 2,
-        }
-    return {
-        "rl_minutes": RL_MINUTES,
-        "rl_steps": RL_TIMESTEPS,
-        "rl_eval": 10_000,
-        "demo_episodes": 20,
-        "dagger_rounds": 3,
-        "dagger_episodes": 10,
-        "epochs": 1000,
-        "finetune_minutes": 2.0,
-        "random_episodes": 110,  # counts, not time boxes: the result must not depend on load
-        "random_demo_minutes": None,
-        "random_round_minutes": None,
-        "random_rounds": 9,
-        "random_dagger_episodes": 60,
-        "random_epochs": 60,
-        "ensemble_members": 3,
-        "ensemble_epochs": 100,
-        "pretrain_episodes": 400,
-        "pretrain_epochs": 100,
-        "held_out_routes": 10,
-    }
-
-
-def part_rl(out: Path, quick: bool = False) -> dict[str, Any]:
-    """PPO from scratch on thesis route 1 within the wall-time cap."""
-    from agents.train import TrainArgs, train
-
-    b = _budget(quick)
-    args = TrainArgs(
-        algo=RL_ALGO,
-        out=str(out / f"{RL_ALGO}-thesis-1"),
-        route="thesis-1",
-        efficiency_map=THESIS_MAP,
-        timesteps=b["rl_steps"],
-        seed=0,
-        eval_freq=b["rl_eval"],
-        max_minutes=b["rl_minutes"],
+    rl = config.rl
+    return TrainArgs(
+        algo=rl.algo,
+        out=str(out / f"{rl.algo}-{rl.route}"),
+        route=rl.route,
+        vehicle=config.vehicle,
+        efficiency_map=config.efficiency_map,
+        timesteps=rl.timesteps,
+        seed=rl.seed,
+        eval_freq=rl.eval_freq,
+        max_minutes=rl.max_minutes,
         progress=False,
         overwrite=True,  # the part's own folder (check_out vetted --out)
     )
+
+
+def clone_args(config: ExperimentConfig, out: Path, dagger: bool) -> Any:
+    """The :class:`agents.pipeline.ImitationArgs` of the ``imitation`` part's DAgger clone
+    (``<out>/dagger-<route>``) or, ``dagger=False``, its BC clone (``<out>/bc-<route>``)."""
+    from agents.pipeline import ImitationArgs
+
+    part = config.imitation
+    rounds = {"dagger_rounds": part.dagger_rounds, "dagger_episodes": part.dagger_episodes}
+    return ImitationArgs(
+        out=str(out / f"{'dagger' if dagger else 'bc'}-{part.route}"),
+        route=part.route,
+        vehicle=config.vehicle,
+        efficiency_map=config.efficiency_map,
+        episodes=part.episodes,
+        random_starts=True,
+        epochs=part.epochs,
+        seed=part.seed,
+        hyperparams=copy.deepcopy(part.hyperparams),
+        overwrite=True,
+        **(rounds if dagger else {}),
+    )
+
+
+def finetune_args(config: ExperimentConfig, out: Path, init_from: Path) -> Any:
+    """The :class:`agents.train.TrainArgs` of the PPO fine-tuning of the clone ``init_from``."""
+    from agents.train import TrainArgs
+
+    part, stage = config.imitation, config.imitation.finetune
+    return TrainArgs(
+        algo="ppo",
+        out=str(out / f"ppo-finetune-{part.route}"),
+        route=part.route,
+        vehicle=config.vehicle,
+        efficiency_map=config.efficiency_map,
+        seed=part.seed,
+        init_from=str(init_from),
+        hyperparams=copy.deepcopy(stage.hyperparams),
+        timesteps=stage.timesteps,
+        eval_freq=stage.eval_freq,
+        max_minutes=stage.max_minutes,
+        progress=False,
+        overwrite=True,
+    )
+
+
+def random_clone_args(config: ExperimentConfig, out: Path) -> Any:
+    """The :class:`agents.pipeline.ImitationArgs` of the ``random`` part's DAgger stage
+    (``<out>/dagger-random``): what :func:`finished_clone` compares to reuse it."""
+    from agents.pipeline import ImitationArgs
+
+    part = config.random
+    return ImitationArgs(
+        out=str(out / "dagger-random"),
+        route="random",
+        vehicle=config.vehicle,
+        efficiency_map=config.efficiency_map,
+        episodes=part.episodes,
+        random_starts=False,  # every route is new: its start is the state to learn
+        dagger_rounds=part.dagger_rounds,
+        dagger_episodes=part.dagger_episodes,
+        label_margin_s=part.label_margin_s,
+        epochs=part.epochs,
+        seed=part.seed,
+        hyperparams=copy.deepcopy(part.hyperparams),
+        demo_minutes=part.demo_minutes,
+        round_minutes=part.round_minutes,
+        pretrain_episodes=part.pretrain_episodes,
+        pretrain_epochs=part.pretrain_epochs,
+        overwrite=True,
+    )
+
+
+# ---------------------------------------------------------------------------------- parts
+def part_rl(out: Path, config: ExperimentConfig) -> dict[str, Any]:
+    """The config's algorithm from scratch on its route within the wall-time cap."""
+    from agents.train import train
+
+    args = rl_args(config, out)
     start = time.perf_counter()
     run_dir = train(args)
     wall = time.perf_counter() - start
-    config = args.env_config
-    refs = ExpertReferences(config)
+    env = args.env_config
+    refs = ExpertReferences(env)
     keep: list[Evaluation] = []
-    route = ["thesis-1"]
+    algo, route = config.rl.algo, [config.rl.route]
     best = f"{run_dir}/best"
     rows = [
-        _evaluate(best, config, route, refs, f"{RL_ALGO} (best eval)", keep),
-        _evaluate(
-            best, config, route, refs, f"{RL_ALGO} (best eval), stop guard only", guards=False
-        ),
-        _evaluate(str(run_dir), config, route, refs, f"{RL_ALGO} (final)", keep),
+        _evaluate(best, env, route, refs, f"{algo} (best eval)", keep),
+        _evaluate(best, env, route, refs, f"{algo} (best eval), stop guard only", guards=False),
+        _evaluate(str(run_dir), env, route, refs, f"{algo} (final)", keep),
     ]
     for spec in ("expert", "plan", "plan:limetime", "baseline:rule"):
         try:
             kept = keep if spec in ("expert", "baseline:rule") else None
-            rows.append(_evaluate(spec, config, route, refs, spec, kept))
+            rows.append(_evaluate(spec, env, route, refs, spec, kept))
         except Exception as err:  # a baseline that cannot run must not sink the results
             print(f"baseline {spec} skipped: {err}")
     summary = json.loads((run_dir / "summary.json").read_text())
     return {
         "part": "rl",
-        "algo": RL_ALGO,
+        "algo": algo,
         "train_wall_s": summary["train_wall_s"],
         "part_wall_s": round(wall, 1),
         "timesteps": summary["timesteps"],
-        "figures": _figures(keep, config, route, refs, out, "rl"),
+        "figures": _figures(keep, env, route, refs, out, "rl"),
         "rows": rows,
     }
 
 
-def part_imitation(out: Path, quick: bool = False) -> dict[str, Any]:
-    """BC, then BC + DAgger, then PPO fine-tuning of the DAgger clone, on thesis route 1."""
-    from agents.pipeline import ImitationArgs, imitate
-    from agents.train import TrainArgs, train
+def part_imitation(out: Path, config: ExperimentConfig) -> dict[str, Any]:
+    """BC, then BC + DAgger, then PPO fine-tuning of the DAgger clone, on the config's route."""
+    from agents.pipeline import imitate
+    from agents.train import train
 
-    b = _budget(quick)
-    common = dict(
-        route="thesis-1",
-        efficiency_map=THESIS_MAP,
-        episodes=b["demo_episodes"],
-        random_starts=True,
-        epochs=b["epochs"],
-        seed=0,
-        hyperparams=dict(CLONE_HYPERPARAMS),
-    )
-    config = EnvConfig("thesis-1", "thesis", THESIS_MAP)
-    refs = ExpertReferences(config)
+    route = [config.imitation.route]
+    env = EnvConfig(route[0], config.vehicle, config.efficiency_map)
+    refs = ExpertReferences(env)
     walls = {}
     start = time.perf_counter()
-    dg_dir = imitate(
-        ImitationArgs(
-            out=str(out / "dagger-thesis-1"),
-            dagger_rounds=b["dagger_rounds"],
-            dagger_episodes=b["dagger_episodes"],
-            overwrite=True,
-            **common,
-        )
-    )
+    dg_dir = imitate(clone_args(config, out, dagger=True))
     walls["dagger_wall_s"] = round(time.perf_counter() - start, 1)
     keep: list[Evaluation] = []
-    rows = [_evaluate(str(dg_dir), config, ["thesis-1"], refs, "bc+dagger", keep)]
+    rows = [_evaluate(str(dg_dir), env, route, refs, "bc+dagger", keep)]
     start = time.perf_counter()
-    bc_dir = imitate(ImitationArgs(out=str(out / "bc-thesis-1"), overwrite=True, **common))
+    bc_dir = imitate(clone_args(config, out, dagger=False))
     walls["bc_wall_s"] = round(time.perf_counter() - start, 1)
-    rows.append(_evaluate(str(bc_dir), config, ["thesis-1"], refs, "bc", keep))
+    rows.append(_evaluate(str(bc_dir), env, route, refs, "bc", keep))
     rows.append(
-        _evaluate(
-            str(dg_dir), config, ["thesis-1"], refs, "bc+dagger, no hold deadband", no_hold=True
-        )
+        _evaluate(str(dg_dir), env, route, refs, "bc+dagger, no hold deadband", no_hold=True)
     )
     rows.append(
-        _evaluate(
-            str(dg_dir), config, ["thesis-1"], refs, "bc+dagger, stop guard only", guards=False
-        )
+        _evaluate(str(dg_dir), env, route, refs, "bc+dagger, stop guard only", guards=False)
     )
     start = time.perf_counter()
-    ft_dir = train(
-        TrainArgs(
-            algo="ppo",
-            out=str(out / "ppo-finetune-thesis-1"),
-            efficiency_map=THESIS_MAP,
-            init_from=str(dg_dir),
-            hyperparams=dict(FINETUNE_HYPERPARAMS),
-            timesteps=300_000 if not quick else 1_000,
-            eval_freq=10_000 if not quick else 500,
-            max_minutes=b["finetune_minutes"],
-            progress=False,
-            overwrite=True,
-        )
-    )
+    ft_dir = train(finetune_args(config, out, dg_dir))
     walls["finetune_wall_s"] = round(time.perf_counter() - start, 1)
-    rows.append(
-        _evaluate(f"{ft_dir}/best", config, ["thesis-1"], refs, "bc+dagger+ppo (best eval)", keep)
-    )
-    figures = _figures(keep, config, ["thesis-1"], refs, out, "imitation")
+    rows.append(_evaluate(f"{ft_dir}/best", env, route, refs, "bc+dagger+ppo (best eval)", keep))
+    figures = _figures(keep, env, route, refs, out, "imitation")
     return {"part": "imitation", **walls, "figures": figures, "rows": rows}
 
 
-def part_random(out: Path, quick: bool = False) -> dict[str, Any]:
+def part_random(out: Path, config: ExperimentConfig) -> dict[str, Any]:
     """A clone trained on random routes only (BC + DAgger, then an ensemble refit on the
-    aggregated labels), evaluated on thesis routes 2–6 and on held-out random routes.
+    aggregated labels), evaluated on the config's ``eval_routes`` and on held-out random
+    routes.
 
     The DAgger stage (``<out>/dagger-random``, most of the time) is reused when that folder
-    already holds a finished run with exactly these arguments."""
+    already holds a finished run with exactly these arguments (:func:`random_clone_args`)."""
     from agents.imitation import fit_ensemble
-    from agents.pipeline import ImitationArgs, imitate
+    from agents.pipeline import imitate
 
-    b = _budget(quick)
+    part = config.random
     start = time.perf_counter()
-    args = ImitationArgs(
-        out=str(out / "dagger-random"),
-        route="random",
-        efficiency_map=THESIS_MAP,
-        episodes=b["random_episodes"],
-        random_starts=False,  # every route is new: its start is the state to learn
-        dagger_rounds=b["random_rounds"],
-        dagger_episodes=b["random_dagger_episodes"],
-        label_margin_s=RANDOM_LABEL_MARGIN_S,
-        epochs=b["random_epochs"],
-        seed=0,
-        hyperparams=dict(RANDOM_HYPERPARAMS),
-        demo_minutes=b["random_demo_minutes"],
-        round_minutes=b["random_round_minutes"],
-        pretrain_episodes=b["pretrain_episodes"],
-        pretrain_epochs=b["pretrain_epochs"],
-        overwrite=True,
-    )
+    args = random_clone_args(config, out)
     run_dir = Path(args.out)
     reused = finished_clone(run_dir, args)
     if reused:
@@ -334,36 +271,38 @@ def part_random(out: Path, quick: bool = False) -> dict[str, Any]:
     ens_dir = fit_ensemble(
         run_dir,
         out / "ensemble-random",
-        members=b["ensemble_members"],
-        epochs=b["ensemble_epochs"],
+        members=part.ensemble_members,
+        epochs=part.ensemble_epochs,
+        seed=part.seed,
         overwrite=True,
     )
     ens_wall = time.perf_counter() - ens_start
-    config = EnvConfig("thesis-2", "thesis", THESIS_MAP)
-    refs = ExpertReferences(config)
-    routes = list(UNSEEN_ROUTES)
+    routes = list(part.eval_routes)
+    env = EnvConfig(routes[0], config.vehicle, config.efficiency_map)
+    refs = ExpertReferences(env)
     ens, single = str(ens_dir), str(run_dir)
+    names = _routes_label(routes)
     keep: list[Evaluation] = []
-    rows = [_evaluate(ens, config, routes, refs, "ensemble-random (routes 2-6)", keep)]
-    rows.append(_evaluate(ens, config, routes, refs, "ensemble, stop guard only", guards=False))
-    rows.append(_evaluate(ens, config, routes, refs, "ensemble, no hold deadband", no_hold=True))
-    rows.append(_evaluate(ens, config, routes, refs, "ensemble, no approach controller", share=0))
+    rows = [_evaluate(ens, env, routes, refs, f"ensemble-random (routes {names})", keep)]
+    rows.append(_evaluate(ens, env, routes, refs, "ensemble, stop guard only", guards=False))
+    rows.append(_evaluate(ens, env, routes, refs, "ensemble, no hold deadband", no_hold=True))
+    rows.append(_evaluate(ens, env, routes, refs, "ensemble, no approach controller", share=0))
     for route in routes:
-        rows.append(_evaluate(ens, config, [route], refs, "ensemble-random"))
-    rows.append(_evaluate(single, config, routes, refs, "dagger-random (one network)", keep))
+        rows.append(_evaluate(ens, env, [route], refs, "ensemble-random"))
+    rows.append(_evaluate(single, env, routes, refs, "dagger-random (one network)", keep))
     rows.append(
-        _evaluate(single, config, routes, refs, "dagger-random, no approach controller", share=0)
+        _evaluate(single, env, routes, refs, "dagger-random, no approach controller", share=0)
     )
-    rows.append(_evaluate("baseline:rule", config, routes, refs, "baseline:rule (2-6)", keep))
-    held_out = held_out_routes(b["held_out_routes"])
+    rows.append(_evaluate("baseline:rule", env, routes, refs, f"baseline:rule ({names})", keep))
+    held_out = held_out_routes(config)
     label = f"({len(held_out)} held-out random)"
-    rows.append(_evaluate(ens, config, held_out, refs, f"ensemble-random {label}"))
+    rows.append(_evaluate(ens, env, held_out, refs, f"ensemble-random {label}"))
     rows.append(
-        _evaluate(ens, config, held_out, refs, f"ensemble {label}, stop guard only", guards=False)
+        _evaluate(ens, env, held_out, refs, f"ensemble {label}, stop guard only", guards=False)
     )
-    rows.append(_evaluate(single, config, held_out, refs, f"dagger-random {label}"))
-    rows.append(_evaluate("baseline:rule", config, held_out, refs, f"baseline:rule {label}"))
-    figures = _figures(keep, config, routes, refs, out, "random")
+    rows.append(_evaluate(single, env, held_out, refs, f"dagger-random {label}"))
+    rows.append(_evaluate("baseline:rule", env, held_out, refs, f"baseline:rule {label}"))
+    figures = _figures(keep, env, routes, refs, out, "random")
     return {
         "part": "random",
         "dagger_wall_s": info["wall_s"],
@@ -372,10 +311,22 @@ def part_random(out: Path, quick: bool = False) -> dict[str, Any]:
         "wall_s": round(time.perf_counter() - start, 1),
         "pairs": info["history"][-1]["pairs"],
         "episodes": info["history"][-1]["episodes"],
-        "ensemble_members": b["ensemble_members"],
+        "ensemble_members": part.ensemble_members,
         "figures": figures,
         "rows": rows,
     }
+
+
+def _routes_label(routes: list[str]) -> str:
+    """``2-6`` for thesis routes 2 to 6 in order, else the names joined by commas."""
+    numbers = [r.removeprefix("thesis-") for r in routes]
+    if len(routes) > 1 and all(
+        n.isdigit() and n != r for n, r in zip(numbers, routes, strict=True)
+    ):
+        first, last = int(numbers[0]), int(numbers[-1])
+        if [int(n) for n in numbers] == list(range(first, last + 1)):
+            return f"{first}-{last}"
+    return ", ".join(routes)
 
 
 def finished_clone(run_dir: Path, args: Any) -> bool:
@@ -396,43 +347,54 @@ def finished_clone(run_dir: Path, args: Any) -> bool:
     return recorded == {k: v for k, v in wanted.items() if k != "overwrite"}
 
 
-def held_out_routes(n: int) -> list[Route]:
-    """``n`` random routes of the training mixture from a generator the training never uses
-    (seed :data:`HELD_OUT_SEED`): how the random-route clone does inside its own
-    distribution, beside the thesis routes outside it."""
+def held_out_routes(config: ExperimentConfig) -> list[Route]:
+    """The config's ``random.held_out_routes`` random routes of the training mixture, from a
+    generator the training never uses (``random.held_out_seed``): how the random-route clone
+    does inside its own distribution, beside the ``eval_routes`` outside it."""
+    part = config.random
+    return _mixture_routes(part.held_out_routes, part.held_out_seed, config.vehicle)
+
+
+def validation_routes(config: ExperimentConfig, n: int | None = None) -> list[Route]:
+    """``n`` (default: the config's ``random.validation_routes``) random routes of the
+    training mixture (seed ``random.validation_seed``) for choosing driver settings
+    (:func:`approach_sweep`): neither the evaluation routes nor the held-out ones."""
+    part = config.random
+    count = part.validation_routes if n is None else n
+    return _mixture_routes(count, part.validation_seed, config.vehicle)
+
+
+def _mixture_routes(n: int, seed: int, vehicle: str) -> list[Route]:
     from agents.envs import RouteMixture
     from limetime_env.vehicle import Vehicle
 
-    mixture, vehicle = RouteMixture(seed=HELD_OUT_SEED), Vehicle.preset("thesis")
-    return [mixture(np.random.default_rng(0), vehicle) for _ in range(n)]
+    mixture, train = RouteMixture(seed=seed), Vehicle.preset(vehicle)
+    return [mixture(np.random.default_rng(0), train) for _ in range(n)]
 
 
-def validation_routes(n: int) -> list[Route]:
-    """``n`` random routes of the training mixture (seed :data:`VALIDATION_SEED`) for choosing
-    driver settings (:func:`approach_sweep`)."""
-    from agents.envs import RouteMixture
-    from limetime_env.vehicle import Vehicle
-
-    mixture, vehicle = RouteMixture(seed=VALIDATION_SEED), Vehicle.preset("thesis")
-    return [mixture(np.random.default_rng(0), vehicle) for _ in range(n)]
-
-
-def approach_sweep(spec: str, shares: list[float], n_routes: int = 24) -> str:
+def approach_sweep(
+    spec: str,
+    shares: list[float] | None = None,
+    n_routes: int | None = None,
+    config: ExperimentConfig | None = None,
+) -> str:
     """The table of a learned driver (run folder ``spec``) with its station-approach
-    controller at each of ``shares`` (0 = off; :func:`agents.forces.approach_action`) on
-    :func:`validation_routes` — how :data:`RANDOM_HYPERPARAMS` chose its share::
+    controller at each of ``shares`` (default: the config's ``random.sweep_shares``; 0 = off;
+    :func:`agents.forces.approach_action`) on :func:`validation_routes` — how the random
+    clone's ``approach_brake`` is chosen::
 
-        python -m agents.results --approach-sweep DIR
+        limetime results --approach-sweep DIR
     """
     import torch
 
     torch.set_num_threads(1)
-    config = EnvConfig("thesis-2", "thesis", THESIS_MAP)
-    refs = ExpertReferences(config)
-    routes = validation_routes(n_routes)
+    config = config or load_experiment()
+    env = EnvConfig(config.random.eval_routes[0], config.vehicle, config.efficiency_map)
+    refs = ExpertReferences(env)
+    routes = validation_routes(config, n_routes)
     rows = []
-    for share in shares:
-        row = _evaluate(spec, config, routes, refs, f"approach_brake {share:g}", share=share)
+    for share in config.random.sweep_shares if shares is None else shares:
+        row = _evaluate(spec, env, routes, refs, f"approach_brake {share:g}", share=share)
         rows.append(row)
     return comparison_table(rows)
 
@@ -485,11 +447,43 @@ def _figures(
     ]
 
 
-_PART_FUNCS: dict[str, Callable[[Path, bool], dict[str, Any]]] = {
+_PART_FUNCS: dict[str, Callable[[Path, ExperimentConfig], dict[str, Any]]] = {
     "rl": part_rl,
     "imitation": part_imitation,
     "random": part_random,
 }
+
+
+def check_config(config: ExperimentConfig) -> None:
+    """Resolve the config's vehicle, map and named routes before any work.
+
+    Raises:
+        ValueError: One of them does not resolve (the message names the file and the key).
+    """
+    from limetime_env.efficiency_map import EfficiencyMap
+    from limetime_env.route import resolve_route
+    from limetime_env.vehicle import Vehicle
+
+    routes = {
+        "rl.route": config.rl.route,
+        "imitation.route": config.imitation.route,
+        **{f"random.eval_routes[{i}]": r for i, r in enumerate(config.random.eval_routes)},
+    }
+    names: dict[str, tuple[Callable[[Any], Any], Any]] = {
+        "vehicle": (Vehicle.preset, config.vehicle),
+        "efficiency_map": (EfficiencyMap.load, config.efficiency_map),
+        **{key: (resolve_route, r) for key, r in routes.items() if not EnvConfig(r).is_random},
+    }
+    for key, (resolve, value) in names.items():
+        if value is None:
+            continue
+        try:
+            resolve(value)
+        except (ValueError, KeyError, OSError) as err:
+            message = " ".join(str(err).split())
+            raise ValueError(
+                f"{config.file}: {key} {show(value)} does not resolve: {message}"
+            ) from None
 
 
 def run_results(
@@ -497,30 +491,33 @@ def run_results(
     quick: bool = False,
     only: list[str] | None = None,
     overwrite: bool = False,
+    config: ExperimentConfig | None = None,
 ) -> str:
-    """Run the parts (all, or ``only``), then print and return the table of every part found.
+    """Run the parts (all, or ``only``) of ``config``, then print and return the table of every
+    part found.
 
-    ``out`` is checked first (:func:`agents.results_args.check_out`): a new or empty folder,
-    or one holding a results run, which is resumed — without ``only``, a part finished there
-    with the same budget is kept (``overwrite``: run again); a part named in ``only`` runs.
+    ``config`` defaults to the shipped headline experiment, with its ``quick`` profile where
+    ``quick`` (which is ignored when ``config`` is given). ``out`` is checked first
+    (:func:`agents.results_args.check_out`): a new or empty folder, or one holding a results
+    run, which is resumed — without ``only``, a part finished there with the same config is
+    kept (``overwrite``: run again); a part named in ``only`` runs.
 
     Raises:
         UsageError: ``out`` cannot hold a results run (see ``check_out``), or a finished part
-            to keep was made with the other budget (``--quick`` or not).
+            to keep was made with another config (another profile, e.g. ``--quick`` or not).
+        ValueError: The config's vehicle, map or a route does not resolve.
     """
     out = Path(out)
+    if config is None:
+        config = load_experiment(profile="quick" if quick else None)
     to_run = [p for p in dict.fromkeys(only or PARTS) if p != "report"]
     check_out(out, overwrite, report_only=not to_run)
+    if to_run:
+        check_config(config)
     if not only and not overwrite:
         kept = {p: data for p in to_run if (data := part_record(out, p)) is not None}
         for name, data in kept.items():
-            if bool(data.get("quick", False)) != quick:
-                made = "with --quick" if data.get("quick") else "without --quick"
-                raise UsageError(
-                    f"--out {out}: its finished part {name} was run {made}; pass --overwrite "
-                    "to run it again with this budget, --only to pick the parts to run, or "
-                    "choose another folder"
-                )
+            _check_kept(out, name, data, config)
         for name in kept:
             print(f"{name}: finished in {out / f'{name}.json'}, kept (--overwrite runs it again)")
         to_run = [p for p in to_run if p not in kept]
@@ -529,10 +526,17 @@ def run_results(
 
         torch.set_num_threads(1)
         out.mkdir(parents=True, exist_ok=True)
-        marker = {"quick": quick, "parts": list(PARTS), "command": "python -m agents.results"}
+        marker = {
+            "quick": config.quick,
+            "config": config.label,
+            "config_file": config.file,
+            "parts": list(PARTS),
+            "command": "python -m agents.results",
+        }
         atomic_write_text(out / RUN_MARKER, json.dumps(marker, indent=1) + "\n")
     for name in to_run:
-        result = {**_PART_FUNCS[name](out, quick), "quick": quick}
+        result = {**_PART_FUNCS[name](out, config), "quick": config.quick}
+        result["config"] = config.record()
         text = json.dumps(json_ready(result), indent=1, default=float, allow_nan=False)
         atomic_write_text(out / f"{name}.json", text)
     text = report(out)
@@ -541,22 +545,70 @@ def run_results(
     return text
 
 
+def _check_kept(out: Path, name: str, data: dict[str, Any], config: ExperimentConfig) -> None:
+    """Refuse to keep the finished part ``name`` (its JSON ``data``) when it was made with
+    another config than ``config`` (a part written before configs were recorded: another
+    ``--quick``)."""
+    was_quick = bool(data.get("quick", False))
+    recorded = data.get("config")
+    if isinstance(recorded, dict):
+        there, here = _flat(part_view(recorded, name)), _flat(config.part_view(name))
+        differs = [k for k in dict.fromkeys([*there, *here]) if there.get(k) != here.get(k)]
+        if not differs:
+            return
+        key = differs[0]
+        detail = f" ({key}: {show(there.get(key))} there, {show(here.get(key))} here)"
+    elif was_quick == config.quick:
+        return
+    else:
+        detail = ""
+    if was_quick != config.quick:
+        made = "with --quick" if was_quick else "without --quick"
+    else:
+        made = f"with another config{'' if recorded is None else ' ' + _label(recorded)}"
+    raise UsageError(
+        f"--out {out}: its finished part {name} was run {made}{detail}; pass --overwrite to "
+        "run it again with this config, --only to pick the parts to run, or choose another "
+        "folder"
+    )
+
+
+def _label(record: dict[str, Any]) -> str:
+    name, profile = record.get("name", "?"), record.get("profile")
+    return str(name) if profile is None else f"{name}:{profile}"
+
+
+def _flat(value: Any, prefix: str = "") -> dict[str, Any]:
+    """Nested mappings as ``{"a.b": leaf}``; hyperparameter names keep their dots."""
+    if isinstance(value, dict) and not prefix.endswith("hyperparams."):
+        out: dict[str, Any] = {}
+        for k, v in value.items():
+            out.update(_flat(v, f"{prefix}{k}."))
+        return out
+    return {prefix.rstrip("."): value}
+
+
 def report(out: Path) -> str:
-    """The table of every part in ``out`` and the headline numbers against the targets."""
+    """The table of every part in ``out`` and the headline numbers against the targets of
+    the config each part recorded (the shipped headline config for a part that recorded
+    none)."""
     lines = []
-    targets = {
-        "rl": ("best RL agent, thesis-1, from scratch", 3.0),
-        "imitation": ("BC + DAgger, thesis-1", 1.0),
-        "random": ("trained on random routes, thesis 2-6 unseen", 5.0),
-    }
+    shipped: ExperimentConfig | None = None
     for name in PARTS:
         data = part_record(out, name)
         if data is None:
             continue
-        extra = {k: v for k, v in data.items() if k not in ("rows", "part")}
-        lines.append(f"== {name}: {targets[name][0]}  {json.dumps(extra)}")
+        recorded = data.get("config")
+        section = recorded.get(name) if isinstance(recorded, dict) else None
+        if not isinstance(section, dict):
+            shipped = shipped or load_experiment()
+            section = asdict(getattr(shipped, name))
+        extra = {k: v for k, v in data.items() if k not in ("rows", "part", "config")}
+        if isinstance(recorded, dict):
+            extra["config"] = _label(recorded)
+        lines.append(f"== {name}: {section['title']}  {json.dumps(extra)}")
         lines.append(comparison_table(data["rows"]))
-        lines.append(headline(data["rows"][0], targets[name][1]))
+        lines.append(headline(data["rows"][0], float(section["target_gap_pct"])))
         lines.append("")
     return "\n".join(lines)
 
@@ -608,16 +660,15 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def run_from_args(args: argparse.Namespace) -> int:
-    """Run what the options of :func:`add_arguments` ask for."""
+    """Run what the options of :func:`add_arguments` ask for (the config resolved first)."""
+    config = experiment_from_args(args)
     if args.approach_sweep:
-        print(approach_sweep(args.approach_sweep, list(SWEEP_SHARES)))
+        print(approach_sweep(args.approach_sweep, config=config))
         return 0
-    run_results(Path(args.out), args.quick, args.only, getattr(args, "overwrite", False))
+    run_results(
+        Path(args.out), only=args.only, overwrite=getattr(args, "overwrite", False), config=config
+    )
     return 0
-
-
-SWEEP_SHARES = (0.0, 0.25, 0.5, 1.0)
-"""The station-approach shares of ``--approach-sweep``."""
 
 
 if __name__ == "__main__":

@@ -1,15 +1,19 @@
 """The options of ``limetime results`` / ``python -m agents.results`` and what ``--out`` may be.
 
-Light on purpose (standard library and :mod:`limetime_env.cliutil` only: no torch, no
-Stable-Baselines3, no :mod:`agents.evaluate`), so that ``limetime --help`` can build this
-sub-command's parser without the heavy imports of :mod:`agents.results`.
+Light on purpose (standard library, PyYAML, :mod:`agents.experiments` and
+:mod:`limetime_env.cliutil` only: no torch, no Stable-Baselines3, no :mod:`agents.evaluate`), so
+that ``limetime --help`` can build this sub-command's parser, and ``--config`` is checked,
+without the heavy imports of :mod:`agents.results`.
+
+``--config FILE|NAME`` names the experiment (:mod:`agents.experiments`; default: the shipped
+``headline``), ``--profile NAME`` one of its profiles, ``--quick`` its ``quick`` profile.
 
 A results run is resumable: each part writes ``<out>/<part>.json`` only once it has finished,
 so ``--out`` may be
 
 * a new or empty folder — a fresh run;
 * a folder holding a results run (:data:`RUN_MARKER`, or a ``<part>.json`` of a part) — the
-  run is resumed: the parts finished there with the same budget are kept, the others run
+  run is resumed: the parts finished there with the same config are kept, the others run
   (a part named by ``--only`` runs again; the random part reuses its finished DAgger stage);
   ``--overwrite`` runs every requested part again;
 * anything else that is not empty — refused unless ``--overwrite`` (files may then be
@@ -23,6 +27,13 @@ import json
 from pathlib import Path
 from typing import Any
 
+from agents.experiments import (
+    DEFAULT_EXPERIMENT,
+    QUICK_PROFILE,
+    ExperimentConfig,
+    experiment_file,
+    load_experiment,
+)
 from limetime_env.cliutil import UsageError, add_overwrite, output_dir
 
 PARTS = ("rl", "imitation", "random")
@@ -39,7 +50,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default="results",
         help="output folder (default: results); a folder holding a results run is resumed",
     )
-    parser.add_argument("--quick", action="store_true", help="tiny budgets (a smoke run)")
+    parser.add_argument(
+        "--config",
+        default=DEFAULT_EXPERIMENT,
+        metavar="FILE|NAME",
+        help=f"the experiment: a YAML file, or the name of one in agents/experiments "
+        f"(default: {DEFAULT_EXPERIMENT})",
+    )
+    parser.add_argument(
+        "--profile", metavar="NAME", help="apply the config's profile NAME (its overrides)"
+    )
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help=f"the config's {QUICK_PROFILE!r} profile: tiny budgets (a smoke run); "
+        f"same as --profile {QUICK_PROFILE}",
+    )
     parser.add_argument(
         "--only",
         action="append",
@@ -50,15 +76,40 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--approach-sweep",
         metavar="DIR",
-        help="instead: the learned driver DIR with its station-approach controller at shares "
-        "0, 0.25, 0.5, 1 on 24 validation random routes (how the random clone's share was "
-        "chosen)",
+        help="instead: the learned driver DIR with its station-approach controller at each of "
+        "the config's random.sweep_shares on its random.validation_routes random routes (how "
+        "the random clone's share is chosen)",
     )
     add_overwrite(
         parser,
         "the parts already finished in --out (run them again), or write into a non-empty "
         "folder that holds no results run",
     )
+
+
+def experiment_from_args(args: argparse.Namespace) -> ExperimentConfig:
+    """The experiment that ``--config``, ``--profile`` and ``--quick`` name.
+
+    Raises:
+        UsageError: ``--config`` is no file and no shipped experiment, ``--quick`` and
+            ``--profile`` name different profiles, or the config has no such profile.
+        ValueError: The config file has an unknown or missing key or a bad value (the
+            message names the file and the key).
+    """
+    config = getattr(args, "config", None) or DEFAULT_EXPERIMENT
+    profile = getattr(args, "profile", None)
+    if getattr(args, "quick", False):
+        if profile not in (None, QUICK_PROFILE):
+            raise UsageError(
+                f"--quick is --profile {QUICK_PROFILE}, which contradicts --profile {profile}; "
+                "give one of them"
+            )
+        profile = QUICK_PROFILE
+    try:
+        path = experiment_file(config)
+    except UsageError as err:
+        raise UsageError(f"--config {err}") from None
+    return load_experiment(path, profile)
 
 
 def part_record(out: Path, part: str) -> dict[str, Any] | None:

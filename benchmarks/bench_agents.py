@@ -5,8 +5,8 @@
 Prints the same table every run: environment steps per second of DummyVecEnv against
 SubprocVecEnv (the measurement behind ``agents.envs``'s default), then training steps per
 second of each algorithm with its tuned hyperparameters (thesis route 1, Table 9 map, torch
-with one thread), for a short fixed budget. Compare the rows of one run only: the machine is
-shared.
+with one thread), for a short fixed budget. Compare the rows of one run only: other
+processes' load differs between runs.
 """
 
 from __future__ import annotations

@@ -4,7 +4,7 @@ Run ``python benchmarks/bench_env.py [--steps N] [--rounds R]``. Every environme
 ``gym.make`` (so with Gymnasium's default wrappers) and stepped with pre-drawn seeded actions,
 resetting at the end of each episode (reset time included). The rounds are interleaved and
 the best round of each row is reported, so that load from other processes on the machine
-biases all rows alike. Target (issue 3): LiMETIME-v0 on thesis route 1 with the Table 9 map
+biases all rows alike. Target: LiMETIME-v0 on thesis route 1 with the Table 9 map
 at ≥ 0.5 × CartPole-v1 steps/s.
 
 Rows:
@@ -71,14 +71,14 @@ def single_env_rows(steps: int) -> dict[str, tuple[Callable[[], gym.Env], list[A
 
 # ------------------------------------------------------------------------- vector environment
 VECTOR_NUM_ENVS = 1024
-"""Trains stepped together by the native vector environment (issue 3: N = 1024)."""
+"""Trains stepped together by the native vector environment."""
 
 VECTOR_TARGET = 1_000_000
 """Interval-steps per second the native vector environment must reach at N = 1024."""
 
 VECTOR_WINDOW = 50
-"""Vector steps per timed window (50 × 1024 interval-steps, ~25 ms): the best of many short
-windows is the speed of the code, little disturbed by other processes on the machine."""
+"""Vector steps per timed window (50 × 1024 interval-steps): the best of many short windows is
+the speed of the code, little disturbed by other processes on the machine."""
 
 VECTOR_WINDOWS = 8
 """Timed windows per round."""

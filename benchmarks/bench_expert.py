@@ -6,7 +6,7 @@ Each cell is the wall time of one ``expert.solve(...)`` call (build, warm start,
 assembly) with ``threads=1`` and the default relative MIP gap 1e-4, the best of ``--repeat``
 runs, as ``wall/cpu`` seconds (CPU time of this process: HiGHS runs single-threaded
 in it, so the CPU time is what the solve costs even when other jobs share the cores). Targets
-(issue 4, for this 2-core machine): ``literature`` ≤ 0.5 s and ``limetime``
+(:data:`TARGETS`): ``literature`` ≤ 0.5 s and ``limetime``
 (compact, with the Table 9 map) ≤ 2 s to proven optimality on every route; ``limetime-literal``
 is reported as measured. ``literature*`` is the thesis's model exactly as written
 (``valid_cuts=False``), for comparison with our default (valid inequalities added). The thesis's
@@ -44,7 +44,8 @@ def timed(route: str, formulation: str, repeat: int, **kw) -> tuple[float, float
 
 def cell(times: tuple[float, float, object], target: float | None) -> str:
     """``wall/cpu`` and a verdict: PASS (wall ≤ target), PASS(cpu) (only the CPU time is:
-    the shared machine was busy), FAIL; NOT OPTIMAL when the solve was not proven optimal."""
+    other processes slowed the wall time), FAIL; NOT OPTIMAL when the solve was not proven
+    optimal."""
     wall, cpu, plan = times
     text = f"{wall:6.3f}/{cpu:6.3f}"
     if not plan.optimal:

@@ -5,7 +5,7 @@ best of R interleaved rounds (so that load from other processes biases all rows 
 CartPole-v1 steps/s through ``gym.make`` in the same run as the reference. Force profiles are
 drawn fresh for every round (continuous random forces, so no cache of a repeated command helps).
 
-Rows (targets of issue 2 / the simulator brief):
+Rows (with their targets):
 
 * ``closed form, simulate()``: thesis vehicle, Table 9 map, thesis routes 1–6 — ≥ 100 000/s.
 * ``closed form, IntervalStepper.step``: the same intervals through the environment's hot path.
