@@ -7,7 +7,8 @@ and closes its bar at the start and end of training).
   deterministic policy with :func:`agents.evaluate.evaluate_policy`, appends a row to
   ``evaluations.csv``/``evaluations.json`` and the TensorBoard log, and saves the best model
   (lowest objective among evaluations where every episode was on time; before any such
-  evaluation, the highest mean return).
+  evaluation, the highest mean return). An ``on_evaluation`` hook sees each evaluation and
+  may stop training (``limetime tune`` reports to Optuna and prunes through it).
 
 Every file is written atomically (:func:`save_model`, :func:`limetime_env.cliutil.atomic_path`):
 an interrupted run leaves the previous version of each file, never half of one.
@@ -97,6 +98,9 @@ class EvalHistory(BaseCallback):
         eval_freq: Evaluate every this many environment steps (summed over the vector envs).
         run_dir: Where ``evaluations.csv``, ``evaluations.json`` and ``best_model.zip`` go.
         max_wall_s: Stop training after this wall time [s] (``None``: no limit).
+        on_evaluation: ``on_evaluation(evaluation, row) -> bool``, called after each
+            evaluation is recorded (``row``: its ``evaluations.csv`` row); ``False`` stops
+            training at that step. ``None``: no hook.
     """
 
     def __init__(
@@ -105,12 +109,15 @@ class EvalHistory(BaseCallback):
         eval_freq: int,
         run_dir: str | Path,
         max_wall_s: float | None = None,
+        on_evaluation: Callable[[Evaluation, dict[str, Any]], bool] | None = None,
     ) -> None:
         super().__init__()
         self.evaluate = evaluate
         self.eval_freq = max(int(eval_freq), 1)
         self.run_dir = Path(run_dir)
         self.max_wall_s = max_wall_s
+        self.on_evaluation = on_evaluation
+        self.stopped = False  # on_evaluation asked to stop training
         self.rows: list[dict[str, Any]] = []
         self.best_key: tuple[int, float] | None = None
         self._next = self.eval_freq
@@ -126,11 +133,13 @@ class EvalHistory(BaseCallback):
         if self.num_timesteps >= self._next or out_of_time:
             self._next += self.eval_freq
             self.evaluate_now()
-        return not out_of_time
+        return not (out_of_time or self.stopped)
 
     def evaluate_now(self) -> dict[str, Any]:
-        """Evaluate, record a row, update the best model; returns the row."""
-        summary = self.evaluate(self.model).summary()
+        """Evaluate, record a row, update the best model, call ``on_evaluation``; returns the
+        row."""
+        evaluation = self.evaluate(self.model)
+        summary = evaluation.summary()
         row = {key: summary.get(key) for key in EVAL_COLUMNS}
         row["timesteps"] = int(self.num_timesteps)
         row["wall_s"] = round(time.perf_counter() - self._start, 3)
@@ -152,6 +161,8 @@ class EvalHistory(BaseCallback):
                 self.logger.record(f"eval/{name}", row[name])
         self.logger.record("eval/mean_return", row["mean_return"])
         self._write()
+        if self.on_evaluation is not None and not self.on_evaluation(evaluation, row):
+            self.stopped = True
         return row
 
     def _write(self) -> None:

@@ -34,6 +34,11 @@ env_kwargs     extra ``gym.make`` arguments of the *training* environments only,
 
 Value conventions: a learning rate or clip range ``lin_<x>`` is a linear schedule from ``x`` to
 0; ``policy_kwargs.activation_fn`` is a name (``tanh``, ``relu``, ``elu``, ``leaky_relu``).
+A block may also spell ``policy_kwargs`` as RL Baselines3 Zoo does, a Python expression such as
+``"dict(net_arch=[64, 64], activation_fn=nn.Tanh)"`` (:func:`policy_kwargs_text`): it is read
+back into the mapping above (:func:`parse_policy_kwargs`, which evaluates nothing), so a file
+whose environment block names ``policy``, a whole-number ``n_timesteps`` and ``policy_kwargs``
+in that spelling is loaded by RL Zoo as it is (``python -m rl_zoo3.train --conf-file``).
 
 Validation, before anything is built: :func:`check_overrides` refuses ``--hyperparams`` keys the
 algorithm does not take (its SB3 constructor arguments, the keys above, and for nested keys the
@@ -43,6 +48,7 @@ that cannot work (``n_steps=-1``, ``learning_rate=abc``, ``gamma=2``, …).
 
 from __future__ import annotations
 
+import ast
 import copy
 import inspect
 import math
@@ -123,14 +129,98 @@ def load_hyperparams(
     Raises:
         ValueError: Unknown algorithm, or a file without a ``default`` block.
     """
-    data = yaml.safe_load(hyperparams_file(algo)) or {}
-    if "default" not in data:
-        raise ValueError(f"agents/hyperparams/{algo}.yml has no 'default' block")
-    params = copy.deepcopy(data["default"])
-    params.update(copy.deepcopy(data.get(env_id) or {}))
+    default, block = read_blocks(algo, env_id)
+    params = {**default, **block}
     for key, value in (overrides or {}).items():
         _set_dotted(params, key, value)
     return params
+
+
+def read_blocks(algo: str, env_id: str = ENV_ID) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The ``default`` block and the ``env_id`` block (empty when missing) of
+    ``agents/hyperparams/<algo>.yml``, as new dicts, ``policy_kwargs`` as a mapping.
+
+    Raises:
+        ValueError: Unknown algorithm, a file without a ``default`` block, or a
+            ``policy_kwargs`` expression :func:`parse_policy_kwargs` refuses.
+    """
+    data = yaml.safe_load(hyperparams_file(algo)) or {}
+    if "default" not in data:
+        raise ValueError(f"agents/hyperparams/{algo}.yml has no 'default' block")
+    blocks = []
+    for name in ("default", env_id):
+        block = copy.deepcopy(data.get(name) or {})
+        if isinstance(block.get("policy_kwargs"), str):
+            where = f"agents/hyperparams/{algo}.yml {name}.policy_kwargs"
+            block["policy_kwargs"] = parse_policy_kwargs(block["policy_kwargs"], where)
+        blocks.append(block)
+    return blocks[0], blocks[1]
+
+
+_ZOO_ACTIVATIONS = {name: f"nn.{cls.__name__}" for name, cls in ACTIVATIONS.items()}
+"""Activation name → how RL Zoo's ``policy_kwargs`` expressions spell it (``nn.Tanh``)."""
+
+
+def policy_kwargs_text(kwargs: dict[str, Any]) -> str:
+    """``policy_kwargs`` as the Python expression RL Zoo evaluates, the activation as a
+    ``torch.nn`` class: ``{"net_arch": [64, 64], "activation_fn": "tanh"}`` →
+    ``"dict(net_arch=[64, 64], activation_fn=nn.Tanh)"``."""
+    parts = []
+    for key, value in kwargs.items():
+        text = _ZOO_ACTIVATIONS[value] if key == "activation_fn" else repr(value)
+        parts.append(f"{key}={text}")
+    return f"dict({', '.join(parts)})"
+
+
+def parse_policy_kwargs(text: str, where: str = "policy_kwargs") -> dict[str, Any]:
+    """The mapping :func:`policy_kwargs_text` spells as ``text``: ``dict(key=value, …)`` with
+    literal values (numbers, strings, lists, ``True``/``False``/``None``) and the activation
+    as ``nn.<Class>`` of :data:`ACTIVATIONS` (read back as its name). Nothing is evaluated.
+
+    Raises:
+        ValueError: Naming ``where``, the text and what is valid.
+    """
+    valid = (
+        f"{where} {text!r} must read dict(key=value, ...) with literal values and activation_fn "
+        f"one of {', '.join(_ZOO_ACTIVATIONS.values())}"
+    )
+    try:
+        out = _dict_call(ast.parse(text.strip(), mode="eval").body)
+    except (ValueError, TypeError, SyntaxError):
+        raise ValueError(valid) from None
+    if "activation_fn" in out:
+        classes = {spelled: name for name, spelled in _ZOO_ACTIVATIONS.items()}
+        if out["activation_fn"] not in classes:
+            raise ValueError(valid)
+        out["activation_fn"] = classes[out["activation_fn"]]
+    return out
+
+
+def _dict_call(node: ast.expr) -> dict[str, Any]:
+    """A ``dict(key=value, …)`` call as a dict: each value a literal, a nested ``dict(…)`` or
+    (read as its text, e.g. ``"nn.Tanh"``) a dotted name.
+
+    Raises:
+        ValueError: Anything else.
+    """
+    if not (
+        isinstance(node, ast.Call)
+        and isinstance(node.func, ast.Name)
+        and node.func.id == "dict"
+        and not node.args
+        and all(k.arg is not None for k in node.keywords)
+    ):
+        raise ValueError("not a dict(key=value, ...) call")
+    out: dict[str, Any] = {}
+    for keyword in node.keywords:
+        value = keyword.value
+        if isinstance(value, ast.Call):
+            out[str(keyword.arg)] = _dict_call(value)
+        elif isinstance(value, ast.Attribute) and isinstance(value.value, ast.Name):
+            out[str(keyword.arg)] = ast.unparse(value)
+        else:
+            out[str(keyword.arg)] = ast.literal_eval(value)
+    return out
 
 
 def parse_overrides(items: list[str] | None) -> dict[str, Any]:

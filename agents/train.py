@@ -20,8 +20,8 @@ A run folder is never replaced unless asked (``overwrite``, ``--overwrite``): :f
 checks the folder and every argument (:func:`check_args`) before it builds anything, and
 writes each file atomically (a temporary name, then a rename).
 
-Torch runs with one thread (``torch.set_num_threads(1)``): the networks are tiny and the
-machine has 2 cores shared with the environment.
+Torch runs with one thread (``torch.set_num_threads(1)``): the networks are tiny, and more
+threads would compete with the environment for the cores.
 """
 
 from __future__ import annotations
@@ -377,11 +377,23 @@ def evaluation_routes(args: TrainArgs) -> list[Route]:
     return [config.route_obj()]
 
 
-def make_evaluator(args: TrainArgs) -> Callable[[Any], Evaluation]:
-    """``model -> Evaluation`` on the run's evaluation routes, with the expert's gap."""
+def make_evaluator(
+    args: TrainArgs, references: ExpertReferences | None = None
+) -> Callable[[Any], Evaluation]:
+    """``model -> Evaluation`` on the run's evaluation routes (:func:`evaluation_routes`),
+    with the expert's gap.
+
+    Args:
+        args: The run's arguments.
+        references: The exact expert's results to compare with (solved once per route and
+            cached, so many runs can share them); ``None``: new ones for the run's environment
+            when ``args.expert_reference`` is set, else no comparison.
+    """
     config = args.env_config
     routes = evaluation_routes(args)
-    refs = ExpertReferences(config, required=False) if args.expert_reference else None
+    refs = references
+    if refs is None and args.expert_reference:
+        refs = ExpertReferences(config, required=False)
     params = resolved_config(args)
     incremental = ActionMap.of(params.get("incremental_action"))
     options = driver_options(params)
@@ -407,7 +419,13 @@ def tensorboard_available() -> bool:
     return importlib.util.find_spec("tensorboard") is not None
 
 
-def train(args: TrainArgs, argv: list[str] | None = None) -> Path:
+def train(
+    args: TrainArgs,
+    argv: list[str] | None = None,
+    *,
+    references: ExpertReferences | None = None,
+    on_evaluation: Callable[[Evaluation, dict[str, Any]], bool] | None = None,
+) -> Path:
     """Train and write the run folder; returns its path.
 
     The folder and the arguments are checked first (:func:`check_out_folder`,
@@ -419,6 +437,12 @@ def train(args: TrainArgs, argv: list[str] | None = None) -> Path:
     Args:
         args: The run's arguments.
         argv: The command line as typed (recorded in ``command.txt`` next to the canonical one).
+        references: The expert's results the evaluations compare with
+            (:func:`make_evaluator`); ``None``: new ones for this run.
+        on_evaluation: Called after each evaluation while training and after the final one
+            (:class:`agents.callbacks.EvalHistory`); returning ``False`` stops training, after
+            which the run finishes as at the end of its budget (model saved, final evaluation,
+            ``summary.json``). ``limetime tune`` reports to Optuna and prunes through it.
 
     Raises:
         UsageError: A folder that holds a run (without ``overwrite``) or invalid arguments.
@@ -462,12 +486,13 @@ def train(args: TrainArgs, argv: list[str] | None = None) -> Path:
     clear_run(run_dir)  # only with overwrite can it hold an earlier run (weights loaded already)
     _write_metadata(run_dir, args, params, tb, argv)
 
-    evaluate = make_evaluator(args)
+    evaluate = make_evaluator(args) if references is None else make_evaluator(args, references)
     history = EvalHistory(
         evaluate,
         args.eval_freq,
         run_dir,
         max_wall_s=None if args.max_minutes is None else 60.0 * args.max_minutes,
+        on_evaluation=on_evaluation,
     )
     callbacks: list[Any] = [history]
     if args.progress:

@@ -67,6 +67,7 @@ from limetime_env.cliutil import (
     UsageError,
     add_overwrite,
     atomic_path,
+    heartbeat,
     nonnegative_float,
     nonnegative_int,
     output_file,
@@ -119,10 +120,6 @@ def thesis_routes(text: str) -> list[int]:
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add ``solve`` and ``reproduce`` to the ``limetime`` parser."""
-    import expert  # noqa: F401  (registers every formulation, including optional modules)
-    from expert.problem import DEADLINES
-    from expert.registry import FORMULATIONS
-
     p = subparsers.add_parser(
         "solve",
         help="solve an energy-optimal plan with a MILP formulation and replay it exactly",
@@ -130,39 +127,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("--route", required=True, help="preset (thesis-1), JSON file or ttobench:<id>")
-    p.add_argument("--formulation", default="literature", choices=sorted(FORMULATIONS))
-    p.add_argument(
-        "--map",
-        default=None,
-        help="efficiency map preset or CSV (default for map formulations: thesis-table9)",
-    )
-    p.add_argument("--vehicle", default="thesis", help="vehicle preset (default: thesis)")
-    p.add_argument("--deadline", default="equal", choices=DEADLINES)
-    p.add_argument(
-        "--trip-time", type=positive_float, default=None, help="deadline [s] (default: route's)"
-    )
-    p.add_argument("--v0", type=nonnegative_float, default=None, help="start speed [m/s]")
-    p.add_argument("--v-end", type=nonnegative_float, default=None, help="end speed [m/s]")
-    p.add_argument(
-        "--comfort",
-        type=nonnegative_float,
-        default=None,
-        help="comfort weight λ [J/N] (default: the vehicle's convention, 500 for the thesis "
-        "vehicle as in the thesis, 0 = energy only for other vehicles such as gpops-virm6 "
-        "and TTOBench trains)",
-    )
-    p.add_argument(
-        "--pwa-regions",
-        type=positive_int,
-        default=None,
-        help="fit PWA tables with this many regions (default: thesis Tables 7/8)",
-    )
-    p.add_argument("--solver-time-limit", type=positive_float, default=None, help="HiGHS limit [s]")
-    p.add_argument(
-        "--mip-gap", type=nonnegative_float, default=None, help="relative MIP gap (1e-4)"
-    )
-    p.add_argument("--threads", type=positive_int, default=None, help="HiGHS threads")
-    p.add_argument("--seed", type=seed, default=None, help=f"HiGHS random seed (0-{MAX_SEED})")
+    add_solve_options(p)
     p.add_argument("--log-file", default=None, help="write the HiGHS log to this file")
     p.add_argument("--save", default=None, help="write the plan as JSON to this file")
     p.add_argument(
@@ -211,6 +176,90 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 # ----------------------------------------------------------------------------- solve
+def add_solve_options(parser: argparse.ArgumentParser, seed_option: str = "--seed") -> None:
+    """The options of one solve, as ``limetime solve`` and ``limetime batch solve`` take them:
+    ``--formulation``, ``--map``, ``--vehicle``, ``--deadline``, ``--trip-time``, ``--v0``,
+    ``--v-end``, ``--comfort``, ``--pwa-regions``, ``--solver-time-limit``, ``--mip-gap``,
+    ``--threads`` and the HiGHS seed, named ``seed_option`` (``batch solve``'s ``--seed`` is
+    the seed of its routes) and read back as ``args.solver_seed``; :func:`solve_options`
+    turns them into the arguments of :func:`expert.solve`."""
+    import expert  # noqa: F401  (registers every formulation, including optional modules)
+    from expert.problem import DEADLINES
+    from expert.registry import FORMULATIONS
+
+    parser.add_argument("--formulation", default="literature", choices=sorted(FORMULATIONS))
+    parser.add_argument(
+        "--map",
+        default=None,
+        help="efficiency map preset or CSV (default for map formulations: thesis-table9)",
+    )
+    parser.add_argument("--vehicle", default="thesis", help="vehicle preset (default: thesis)")
+    parser.add_argument("--deadline", default="equal", choices=DEADLINES)
+    parser.add_argument(
+        "--trip-time", type=positive_float, default=None, help="deadline [s] (default: route's)"
+    )
+    parser.add_argument("--v0", type=nonnegative_float, default=None, help="start speed [m/s]")
+    parser.add_argument("--v-end", type=nonnegative_float, default=None, help="end speed [m/s]")
+    parser.add_argument(
+        "--comfort",
+        type=nonnegative_float,
+        default=None,
+        help="comfort weight λ [J/N] (default: the vehicle's convention, 500 for the thesis "
+        "vehicle as in the thesis, 0 = energy only for other vehicles such as gpops-virm6 "
+        "and TTOBench trains)",
+    )
+    parser.add_argument(
+        "--pwa-regions",
+        type=positive_int,
+        default=None,
+        help="fit PWA tables with this many regions (default: thesis Tables 7/8)",
+    )
+    parser.add_argument(
+        "--solver-time-limit", type=positive_float, default=None, help="HiGHS limit [s]"
+    )
+    parser.add_argument(
+        "--mip-gap", type=nonnegative_float, default=None, help="relative MIP gap (1e-4)"
+    )
+    parser.add_argument("--threads", type=positive_int, default=None, help="HiGHS threads")
+    parser.add_argument(
+        seed_option,
+        dest="solver_seed",
+        metavar="SEED",
+        type=seed,
+        default=None,
+        help=f"HiGHS random seed (0-{MAX_SEED})",
+    )
+
+
+def solve_options(args: argparse.Namespace) -> tuple[str | None, dict[str, Any]]:
+    """The efficiency map and the keyword arguments of :func:`expert.solve` that the options
+    of :func:`add_solve_options` give: the map is ``--map``, or ``thesis-table9`` for a
+    formulation that needs one; the arguments hold the deadline, trip time, speeds and PWA
+    regions, ``comfort`` when given and each HiGHS option that is given."""
+    from expert import FORMULATIONS
+
+    efficiency_map = args.map
+    if efficiency_map is None and FORMULATIONS[args.formulation].needs_map:
+        efficiency_map = "thesis-table9"
+    options: dict[str, Any] = {
+        "deadline": args.deadline,
+        "trip_time": args.trip_time,
+        "v0": args.v0,
+        "v_end": args.v_end,
+        "pwa_regions": args.pwa_regions,
+    }
+    if args.comfort is not None:
+        options["comfort"] = args.comfort
+    solver = {
+        "time_limit": args.solver_time_limit,
+        "mip_rel_gap": args.mip_gap,
+        "threads": args.threads,
+        "random_seed": args.solver_seed,
+    }
+    options |= {k: v for k, v in solver.items() if v is not None}
+    return efficiency_map, options
+
+
 def _check_outputs(args: argparse.Namespace) -> dict[str, Path]:
     """The output files of ``solve`` by option, checked before any work: folder exists and
     is writable, not a folder, not an existing file unless ``--overwrite``, all different."""
@@ -236,34 +285,17 @@ def _check_outputs(args: argparse.Namespace) -> dict[str, Path]:
 
 
 def _solve(args: argparse.Namespace) -> int:
-    from expert import FORMULATIONS, solve, validate
+    from expert import solve, validate
     from limetime_env._validate import json_ready
 
     outputs = _check_outputs(args)
-    emap = args.map
-    if emap is None and FORMULATIONS[args.formulation].needs_map:
-        emap = "thesis-table9"
-    options: dict[str, Any] = {
-        "deadline": args.deadline,
-        "trip_time": args.trip_time,
-        "v0": args.v0,
-        "v_end": args.v_end,
-        "pwa_regions": args.pwa_regions,
-    }
-    solver = {
-        "time_limit": args.solver_time_limit,
-        "mip_rel_gap": args.mip_gap,
-        "threads": args.threads,
-        "random_seed": args.seed,
-    }
-    if args.comfort is not None:
-        options["comfort"] = args.comfort
-    options |= {k: v for k, v in solver.items() if v is not None}
+    emap, options = solve_options(args)
     if "--write-lp" in outputs:
         write_lp(outputs["--write-lp"], args.route, args.vehicle, emap, args.formulation, options)
     with (
         _stdout_to_stderr(args.json),  # HiGHS prints its banner on the C-level stdout
         _staged_log(outputs.get("--log-file")) as log,
+        heartbeat("limetime solve"),  # a long solve prints a line every 10 s
     ):
         if log is not None:
             options["log_file"] = str(log)

@@ -1,9 +1,10 @@
 """The ``limetime`` command line.
 
 Each package contributes its sub-commands through a module with ``register(subparsers)``:
-``limetime_env.cli_sim`` (simulate, routes), ``expert.cli`` (solve, reproduce) and
-``agents.cli`` (train, evaluate, …), ``agents.batch`` (batch work) and ``agents.tune`` (sweeps). Heavy imports (torch, Stable-Baselines3) happen inside the
-command functions, so that ``limetime --help``, ``simulate`` and ``solve`` stay fast.
+``limetime_env.cli_sim`` (simulate, routes), ``expert.cli`` (solve, reproduce),
+``agents.cli`` (train, evaluate, …), ``agents.batch`` (batch work) and ``agents.tune``
+(sweeps). Heavy imports (torch, Stable-Baselines3) happen inside the command functions, so
+that ``limetime --help``, ``simulate`` and ``solve`` stay fast.
 
 Errors follow one contract (:mod:`limetime_env.cliutil`): a user mistake exits 2 with one line
 ``limetime <command>: error: …`` on stderr and no traceback; Ctrl-C exits 130.
@@ -54,7 +55,11 @@ def _os_error_message(err: OSError) -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``limetime`` console script."""
-    parser = build_parser()
+    try:
+        parser = build_parser()
+    except KeyboardInterrupt:  # Ctrl-C while the sub-commands are imported
+        print("limetime: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
     args, extra = parser.parse_known_args(argv)
     if extra:  # reported by the sub-command's parser: "limetime solve: error: …"
         commands = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))

@@ -17,7 +17,10 @@ import argparse
 import contextlib
 import math
 import os
+import sys
 import tempfile
+import threading
+import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any, NoReturn
@@ -202,3 +205,25 @@ def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
     with atomic_path(path) as tmp:
         tmp.write_bytes(data)
     return Path(path)
+
+
+@contextlib.contextmanager
+def heartbeat(what: str, every: float = 10.0) -> Iterator[None]:
+    """While the block runs, print ``<what>: still working (N s)`` on stderr every ``every``
+    seconds, so that work without a progress bar of its own (a long HiGHS solve) never looks
+    hung. Prints nothing for blocks shorter than ``every``."""
+    stop = threading.Event()
+    start = time.monotonic()
+
+    def beat() -> None:
+        while not stop.wait(every):
+            elapsed = time.monotonic() - start
+            print(f"{what}: still working ({elapsed:.0f} s)", file=sys.stderr, flush=True)
+
+    thread = threading.Thread(target=beat, name="limetime-heartbeat", daemon=True)
+    thread.start()
+    try:
+        yield
+    finally:
+        stop.set()
+        thread.join()

@@ -7,12 +7,11 @@ default:
   gae_lambda: 1.0
   learning_rate: 7.0e-4
   ent_coef: 0.0
-  policy_kwargs:
-    net_arch: [64, 64]
-    activation_fn: tanh
+  policy_kwargs: "dict(net_arch=[64, 64], activation_fn=nn.Tanh)"
 
 LiMETIME-v0:
-  n_timesteps: 1.0e6
+  policy: MlpPolicy     # RL Zoo reads this block alone, without `default`
+  n_timesteps: 1000000
   n_envs: 8
   n_steps: 20           # one episode of a 20-interval route per env and update
   gamma: 1.0
@@ -26,7 +25,4 @@ LiMETIME-v0:
     norm_obs: false
     norm_reward: true
     gamma: 1.0
-  policy_kwargs:
-    net_arch: [64, 64]
-    activation_fn: tanh
-    log_std_init: -1.0
+  policy_kwargs: "dict(net_arch=[64, 64], activation_fn=nn.Tanh, log_std_init=-1.0)"

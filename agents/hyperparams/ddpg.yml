@@ -16,7 +16,8 @@ default:
     net_arch: [400, 300]
 
 LiMETIME-v0:
-  n_timesteps: 1.0e5
+  policy: MlpPolicy     # RL Zoo reads this block alone, without `default`
+  n_timesteps: 100000
   n_envs: 1
   buffer_size: 200000
   learning_starts: 1000

@@ -1,7 +1,12 @@
 # PPO hyperparameters (RL Zoo style): a `default` block, overridden per environment id.
-# Values are plain YAML; `policy_kwargs.activation_fn` is a name (tanh, relu, elu, leaky_relu),
-# learning rates may be `lin_<value>` for a linear schedule to 0. `normalize` wraps the
-# vectorised env in VecNormalize with these arguments. `n_envs` is the default of --n-envs.
+# Values are plain YAML; learning rates may be `lin_<value>` for a linear schedule to 0.
+# `normalize` wraps the vectorised env in VecNormalize with these arguments. `n_envs` is the
+# default of --n-envs. Each environment block is complete for RL Baselines3 Zoo, which reads
+# it alone (`python -m rl_zoo3.train --algo ppo --env LiMETIME-v0 --gym-packages limetime_env
+# --conf-file agents/hyperparams/ppo.yml`): it names the `policy`, gives `n_timesteps` as a
+# whole number and spells `policy_kwargs` as RL Zoo's expression, the activation a torch.nn
+# class (nn.Tanh, nn.ReLU, nn.ELU, nn.LeakyReLU); limetime reads that expression back without
+# evaluating it (agents.hyperparams.parse_policy_kwargs).
 default:
   policy: MlpPolicy
   n_envs: 8
@@ -13,12 +18,11 @@ default:
   learning_rate: 3.0e-4
   clip_range: 0.2
   ent_coef: 0.0
-  policy_kwargs:
-    net_arch: [64, 64]
-    activation_fn: tanh
+  policy_kwargs: "dict(net_arch=[64, 64], activation_fn=nn.Tanh)"
 
 LiMETIME-v0:
-  n_timesteps: 1.0e6
+  policy: MlpPolicy     # RL Zoo reads this block alone, without `default`
+  n_timesteps: 1000000
   n_envs: 8
   n_steps: 64           # about 3 episodes of 20 intervals per env and rollout
   batch_size: 256
@@ -35,7 +39,4 @@ LiMETIME-v0:
     norm_obs: false     # the observation is already normalised by the environment
     norm_reward: true
     gamma: 1.0
-  policy_kwargs:
-    net_arch: [64, 64]
-    activation_fn: tanh
-    log_std_init: -1.0
+  policy_kwargs: "dict(net_arch=[64, 64], activation_fn=nn.Tanh, log_std_init=-1.0)"
