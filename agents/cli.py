@@ -238,6 +238,16 @@ def summary_line(summary: dict[str, Any]) -> str:
 
 
 # ---------------------------------------------------------------------------- evaluate
+_SUITE_EXCLUSIVE = {
+    "route": "--route",
+    "vehicle": "--vehicle",
+    "map": "--map",
+    "episodes": "--episodes",
+    "figure": "--figure",
+}
+"""Options of ``limetime evaluate`` that a suite sets itself (refused beside ``--suite``)."""
+
+
 def _register_evaluate(sub: Any) -> None:
     p = sub.add_parser(
         "evaluate", help="score models, the expert and baselines against the exact expert"
@@ -249,9 +259,22 @@ def _register_evaluate(sub: Any) -> None:
         help="expert | plan | plan:FILE | baseline:rule | RUN_DIR | RUN_DIR/best (repeatable)",
     )
     p.add_argument("--route", action="append", help="route (repeatable; default thesis-1)")
-    p.add_argument("--episodes", type=positive_int, default=1, help="episodes per route")
+    p.add_argument(
+        "--suite",
+        action="append",
+        metavar="NAME",
+        help="a fixed evaluation suite (agents/suites/NAME.yml: thesis-2-6, sampler-default, "
+        "ttobench-shipped, validation; or a suite file); repeatable; its items set the routes, "
+        "vehicles and maps, so --route, --vehicle, --map, --episodes and --figure are refused "
+        "beside it",
+    )
+    p.add_argument(
+        "--episodes", type=positive_int, help="episodes per route (default 1; not with --suite)"
+    )
     _env_options(p)
+    p.set_defaults(vehicle=None, map=None)  # typed or not: --suite refuses typed ones
     p.add_argument("--json", action="store_true", help="print the summaries as JSON")
+    p.add_argument("--out", help="also write the JSON to this file")
     p.add_argument("--figure", help="write a PNG of the speed profiles to this file")
     p.add_argument("--no-expert", action="store_true", help="skip the expert comparison")
     p.add_argument(
@@ -267,17 +290,33 @@ def _register_evaluate(sub: Any) -> None:
         help="learned drivers with their station-approach controller at this share in [0, 1] "
         "instead of the run's (0 = off; agents.forces.approach_action)",
     )
-    add_overwrite(p, "an existing --figure file")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar (--suite)")
+    add_overwrite(p, "an existing --figure or --out file")
     p.set_defaults(func=cmd_evaluate)
 
 
+def _adjust_driver(args: argparse.Namespace, driver: Any) -> None:
+    """``--no-guards`` and ``--approach-brake`` on a learned driver (others have no layers)."""
+    if args.no_guards and hasattr(driver, "arrival_guard"):
+        driver.arrival_guard = driver.curve_guard = False
+    if args.approach_brake is not None and hasattr(driver, "approach_brake"):
+        driver.approach_brake = args.approach_brake
+
+
 def cmd_evaluate(args: argparse.Namespace) -> int:
-    """``limetime evaluate``."""
+    """``limetime evaluate``: on ``--route`` routes, or on ``--suite`` suites."""
+    out = None
+    if args.out is not None:
+        out = output_file(args.out, option="--out", overwrite=args.overwrite)
+    if args.suite:
+        return _evaluate_suites(args, out)
     from agents.drivers import load_driver
     from agents.evaluate import ExpertReferences, evaluate_on_routes
     from agents.report import comparison_table, speed_profile_figure
     from limetime_env.cliutil import atomic_path
 
+    args.vehicle = args.vehicle or "thesis"
+    args.map = args.map or "thesis-table9"
     figure = None
     if args.figure is not None:
         figure = output_file(args.figure, option="--figure", overwrite=args.overwrite)
@@ -289,28 +328,74 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     drivers = []
     for spec in args.model:  # every model is loaded before the first is evaluated
         driver = load_driver(spec, config)
-        if args.no_guards and hasattr(driver, "arrival_guard"):
-            driver.arrival_guard = driver.curve_guard = False
-        if args.approach_brake is not None and hasattr(driver, "approach_brake"):
-            driver.approach_brake = args.approach_brake
+        _adjust_driver(args, driver)
         drivers.append((spec, driver))
     refs = None if args.no_expert else ExpertReferences(config)
     evaluations = [
-        evaluate_on_routes(driver, config, routes, refs, args.episodes, name=spec)
+        evaluate_on_routes(driver, config, routes, refs, args.episodes or 1, name=spec)
         for spec, driver in drivers
     ]
     summaries = [e.summary() for e in evaluations]
-    if args.json:
-        print(
-            json.dumps(summaries if len(summaries) > 1 else summaries[0], indent=1, default=float)
-        )
-    else:
-        print(comparison_table(summaries))
+    text = json.dumps(summaries if len(summaries) > 1 else summaries[0], indent=1, default=float)
+    print(text if args.json else comparison_table(summaries))
+    if out is not None:
+        _write_json(out, text, args.json)
     if figure is not None:
         with atomic_path(figure) as tmp:
             speed_profile_figure(evaluations, config, routes[0], refs, tmp)
         print(f"figure: {figure}", file=sys.stderr if args.json else sys.stdout)
     return 0
+
+
+def _evaluate_suites(args: argparse.Namespace, out: Path | None) -> int:
+    """``limetime evaluate --suite …``: every model on every suite (agents.suites)."""
+    typed = [flag for dest, flag in _SUITE_EXCLUSIVE.items() if getattr(args, dest) is not None]
+    if typed:
+        raise UsageError(
+            f"--suite cannot be combined with {', '.join(typed)}: a suite names its own "
+            "routes, vehicles and maps, one trip each; drop them (or drop --suite)"
+        )
+    from agents.envs import check_env_kwargs
+    from agents.suites import SuiteRunner, load_suite, suite_table
+
+    suites = [load_suite(name) for name in args.suite]  # unknown names fail before any work
+    env_kwargs = _env_kwargs(args.env_kwarg)
+    check_env_kwargs(env_kwargs)
+    settings = {"no_guards": bool(args.no_guards), "approach_brake": args.approach_brake}
+    runner = SuiteRunner(
+        env_kwargs,
+        expert=not args.no_expert,
+        progress=not args.no_progress,
+        configure=lambda driver: _adjust_driver(args, driver),
+        settings=settings,
+    )
+    for suite in suites:  # expand (and check) every suite before the first trip is driven
+        suite.items[0].check(env_kwargs)
+    first = suites[0].items[0]
+    for spec in args.model:  # every model is loaded before the first is evaluated
+        runner.driver(spec, first)
+    results = []
+    try:
+        for spec in args.model:
+            results += [runner.run(spec, suite) for suite in suites]
+    except KeyboardInterrupt:  # keep the finished model × suite results
+        if out is not None and results:
+            _write_json(out, json.dumps(results, indent=1, default=float), True)
+        raise
+    text = json.dumps(results if len(results) > 1 else results[0], indent=1, default=float)
+    print(text if args.json else suite_table(results))
+    if out is not None:
+        _write_json(out, text, args.json)
+    return 0
+
+
+def _write_json(out: Path, text: str, quiet: bool) -> None:
+    """``--out``: the JSON, written atomically; its path on stderr with --json, else stdout
+    (after Ctrl-C, the finished results only, always as a list)."""
+    from limetime_env.cliutil import atomic_write_text
+
+    atomic_write_text(out, text + "\n")
+    print(f"written to {out}", file=sys.stderr if quiet else sys.stdout)
 
 
 # ---------------------------------------------------------------------------- imitate

@@ -62,6 +62,11 @@ def current_route(env: Any) -> Route:
     return env.unwrapped.route
 
 
+SUPERVISION_LAYERS = ("approach", "hold", "arrival_guard", "curve_guard", "stop_guard")
+"""The supervision layers of :class:`SB3Driver`, in the order they act on an action:
+station-approach controller, hold deadband, arrival guard, braking-curve guard, stop guard."""
+
+
 @dataclass
 class SB3Driver:
     """An SB3 model; observations are normalised with the run's VecNormalize statistics.
@@ -101,6 +106,10 @@ class SB3Driver:
     the platform from here, and braking so still arrives by the deadline, the driver applies
     that constant brake to the end of the trip (:func:`agents.forces.approach_action`): the
     network chooses when to brake, the controller how hard.
+
+    ``supervision_counts`` counts, per layer of :data:`SUPERVISION_LAYERS`, the intervals of
+    the current episode in which that layer changed the action it was handed (reset by
+    :meth:`reset`), so evaluations can report how much of a trip the network drove itself.
     """
 
     model: Any
@@ -118,11 +127,32 @@ class SB3Driver:
     name: str = "sb3"
     _env: Any = field(default=None, repr=False)
     _approaching: bool = field(default=False, repr=False)
+    supervision_counts: dict[str, int] = field(
+        default_factory=lambda: dict.fromkeys(SUPERVISION_LAYERS, 0), repr=False
+    )
 
     def reset(self, env: Any) -> None:
         """Start of an episode (the incremental action reads the env's previous force)."""
         self._env = env
         self._approaching = False
+        self.supervision_counts = dict.fromkeys(SUPERVISION_LAYERS, 0)
+
+    def supervision_layers(self) -> tuple[str, ...]:
+        """The layers of :data:`SUPERVISION_LAYERS` that are switched on."""
+        on = {
+            "approach": self.approach_brake > 0.0,
+            "hold": self.hold_tolerance > 0.0,
+            "arrival_guard": self.arrival_guard,
+            "curve_guard": self.curve_guard,
+            "stop_guard": self.stop_guard,
+        }
+        return tuple(layer for layer in SUPERVISION_LAYERS if on[layer])
+
+    def _count(self, layer: str, before: np.ndarray, after: np.ndarray) -> np.ndarray:
+        """``after``, counting ``layer`` when it differs from ``before``."""
+        if float(after[0]) != float(before[0]):
+            self.supervision_counts[layer] += 1
+        return after
 
     def act(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
         """``model.predict`` on the (normalised) observation, mapped to the environment's
@@ -139,23 +169,23 @@ class SB3Driver:
             )
             if brake is not None:
                 self._approaching = True
-                action = np.array([brake], dtype=np.float32)
+                action = self._count("approach", action, np.array([brake], dtype=np.float32))
         if self.hold_tolerance > 0.0 and self._env is not None:
             base = base_action(self._env, info)
             if base is not None and abs(float(action[0]) - base) <= self.hold_tolerance:
-                action = np.array([base], dtype=np.float32)
+                action = self._count("hold", action, np.array([base], dtype=np.float32))
         if self.arrival_guard and self._env is not None:
             floor = arrival_action(self._env, info, float(action[0]))
             if floor is not None:
-                action = np.array([floor], dtype=np.float32)
+                action = self._count("arrival_guard", action, np.array([floor], dtype=np.float32))
         if self.curve_guard and self._env is not None:
             ceiling = curve_action(self._env, info, float(action[0]))
             if ceiling is not None:
-                action = np.array([ceiling], dtype=np.float32)
+                action = self._count("curve_guard", action, np.array([ceiling], dtype=np.float32))
         if self.stop_guard and self._env is not None:
             floor = stop_action(self._env, info)
             if floor is not None and action[0] < floor:
-                action = np.array([floor], dtype=np.float32)
+                action = self._count("stop_guard", action, np.array([floor], dtype=np.float32))
         return action
 
     def _predict(self, obs: np.ndarray) -> np.ndarray:

@@ -51,8 +51,13 @@ verdict               –        the outcome in words, e.g. ``failed (stalled at
 ``episodes_detail`` (list) repeats the trip keys per episode (with ``status`` and ``verdict``,
 where the episode ended — ``end_position_m``, ``end_time_s`` —, the battery energy it used,
 ``energy_used_MJ``, whatever its status, and the worst ``overspeed_mps`` and ``overrun_mps``),
-with the speed profile (``positions_m``, ``speeds_mps``, ``times_s`` at the nodes) and the
-forces (``forces_N``).
+with the speed profile (``positions_m``, ``speeds_mps``, ``times_s`` at the nodes), the
+forces (``forces_N``) and, for drivers with supervision layers
+(:class:`agents.drivers.SB3Driver`), ``supervision``: per layer the intervals in which it changed
+the action (``null`` for drivers without such layers).
+
+Evaluation suites (fixed, versioned sets of routes, vehicles and maps) are run by
+:mod:`agents.suites`.
 """
 
 from __future__ import annotations
@@ -145,6 +150,7 @@ class EpisodeResult:
     speeds_mps: list[float] = field(default_factory=list)
     times_s: list[float] = field(default_factory=list)
     forces_N: list[float] = field(default_factory=list)
+    supervision: dict[str, int] | None = None
 
     @property
     def verdict(self) -> str:
@@ -278,7 +284,11 @@ def run_episode(
         total += float(reward)
         infos.append(info)
         done = terminated or truncated
-    return _episode_result(route, infos, total), route
+    result = _episode_result(route, infos, total)
+    counts = getattr(driver, "supervision_counts", None)
+    if counts is not None:
+        result = _with(result, supervision={k: int(v) for k, v in counts.items()})
+    return result, route
 
 
 def trip_status(infos: list[dict[str, Any]], trip_time: float) -> str:
@@ -347,12 +357,22 @@ def _episode_result(route: Route, infos: list[dict[str, Any]], total: float) -> 
 
 class ExpertReferences:
     """The exact expert's objective per route, measured by replaying its plan in the env
-    (solved once per route and cached)."""
+    (solved once per route and cached).
 
-    def __init__(self, config: EnvConfig, required: bool = True) -> None:
+    When the references are not ``required``, a route without one keeps the reason in
+    :meth:`error` (the expert's message, or the failed replay's verdict).
+    """
+
+    def __init__(self, config: EnvConfig, required: bool = True, quiet: bool = False) -> None:
         self.config = config
         self.required = required
+        self.quiet = quiet
         self._cache: dict[Any, EpisodeResult | None] = {}
+        self._errors: dict[Any, str] = {}
+
+    def error(self, route: Route) -> str | None:
+        """Why ``route`` has no reference objective (``None`` if it has one or was not asked)."""
+        return self._errors.get(route_key(route))
 
     def get(self, route: Route) -> EpisodeResult | None:
         """The replayed plan's :class:`EpisodeResult` on ``route``.
@@ -367,7 +387,9 @@ class ExpertReferences:
             except Exception as err:  # the expert is optional while training
                 if self.required:
                     raise
-                warnings.warn(f"no expert reference for {route.name!r}: {err}", stacklevel=2)
+                self._errors[key] = f"{type(err).__name__}: {err}"
+                if not self.quiet:
+                    warnings.warn(f"no expert reference for {route.name!r}: {err}", stacklevel=2)
                 self._cache[key] = None
                 return None
             driver = PlanDriver(plan, self.config.vehicle_obj(), name="plan")
@@ -375,11 +397,13 @@ class ExpertReferences:
             ref, _ = run_episode(driver, env)
             env.close()
             if ref.failed:
-                warnings.warn(
-                    f"the exact expert's plan replayed on {route.name!r} {ref.verdict}: "
-                    "no objective to compare with",
-                    stacklevel=2,
-                )
+                self._errors[key] = f"the exact expert's plan replayed {ref.verdict}"
+                if not self.quiet:
+                    warnings.warn(
+                        f"the exact expert's plan replayed on {route.name!r} {ref.verdict}: "
+                        "no objective to compare with",
+                        stacklevel=2,
+                    )
             self._cache[key] = ref
         return self._cache[key]
 
