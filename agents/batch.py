@@ -394,15 +394,16 @@ _DRIVERS: dict[str, Any] = {}
 
 
 def _driver(spec: str, options: dict[str, Any]) -> Any:
-    from agents.drivers import load_driver
+    from agents.drivers import SB3Driver, load_driver
     from limetime_env.executor import canonical_json
 
     key = canonical_json([spec, options])
     if key not in _DRIVERS:
         driver = load_driver(spec, _config(options))
-        if options["no_guards"] and hasattr(driver, "arrival_guard"):
+        # only learned drivers have supervision layers
+        if options["no_guards"] and isinstance(driver, SB3Driver):
             driver.arrival_guard = driver.curve_guard = False
-        if options["approach_brake"] is not None and hasattr(driver, "approach_brake"):
+        if options["approach_brake"] is not None and isinstance(driver, SB3Driver):
             driver.approach_brake = options["approach_brake"]
         _DRIVERS[key] = driver
     return _DRIVERS[key]

@@ -208,7 +208,9 @@ def collect_demonstrations(
             ep_list.append(ep)
             base = base_action(env, info)
             base_list.append(np.nan if base is None else base)
-            action = label if actor is None else np.asarray(actor.act(obs, info), np.float32)
+            action: np.ndarray = (
+                label if actor is None else np.asarray(actor.act(obs, info), np.float32)
+            )
             if action_noise > 0.0:
                 action = action + rng.normal(0.0, action_noise, size=action.shape)
             action = np.clip(action, -1.0, 1.0).astype(np.float32)
@@ -222,7 +224,9 @@ def collect_demonstrations(
             stacklevel=2,
         )
     if not act_list:
-        dim = int(np.prod(env.observation_space.shape)) + (features.dim if features else 0)
+        shape = env.observation_space.shape
+        assert shape is not None, "the environment's observation space is a Box"
+        dim = int(np.prod(shape)) + (features.dim if features else 0)
         return Demonstrations.empty(dim)
     return Demonstrations(
         np.stack(obs_list), np.stack(act_list), np.asarray(ep_list), np.asarray(base_list)
@@ -268,7 +272,7 @@ def learner_states(
                     "previous_force": u_prev,
                 }
             )
-            action = np.asarray(actor.act(obs, info), np.float32)
+            action: np.ndarray = np.asarray(actor.act(obs, info), np.float32)
             if action_noise > 0.0:
                 action = action + rng.normal(0.0, action_noise, size=action.shape)
             obs, _, terminated, truncated, info = env.step(np.clip(action, -1.0, 1.0))

@@ -25,7 +25,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol, TypedDict
 
 import numpy as np
 
@@ -43,6 +43,9 @@ from agents.wrappers import ActionMap, base_action
 from limetime_env.efficiency_map import EfficiencyMap
 from limetime_env.route import Route
 from limetime_env.vehicle import Vehicle
+
+if TYPE_CHECKING:
+    from stable_baselines3.common.base_class import BaseAlgorithm
 
 
 class Driver(Protocol):
@@ -284,6 +287,7 @@ class PlanOnceExpert:
         if self._plan is None or k - self._start >= len(self._plan):
             # First action, or the plan ran out: the expert's fallback from a state with no
             # plan at all (not even a minimum-time one) is one force long — re-solve from here.
+            assert self._expert is not None, "reset() creates the expert"
             self._plan = self._expert.tail_forces(info)
             self._start = k
         u = float(self._plan[k - self._start])
@@ -474,7 +478,7 @@ def load_run_driver(spec: str) -> SB3Driver:
     model_file = run_dir / ("best_model.zip" if best else "model.zip")
     if not model_file.exists():
         raise ValueError(f"--model {spec!r}: {model_file} is missing")
-    model = ALGOS[algo].load(model_file, device="cpu")
+    model: BaseAlgorithm | EnsembleModel = ALGOS[algo].load(model_file, device="cpu")
     members = sorted((run_dir / MEMBERS_DIR).glob("*.zip"), key=lambda p: int(p.stem))
     if members and not best:
         model = EnsembleModel((model, *(ALGOS[algo].load(p, device="cpu") for p in members)))
@@ -499,7 +503,14 @@ def load_run_driver(spec: str) -> SB3Driver:
     )
 
 
-def driver_options(params: dict[str, Any]) -> dict[str, float]:
+class DriverOptions(TypedDict):
+    """The :class:`SB3Driver` options a run's hyperparameters set (:func:`driver_options`)."""
+
+    hold_tolerance: float
+    approach_brake: float
+
+
+def driver_options(params: dict[str, Any]) -> DriverOptions:
     """The :class:`SB3Driver` options a run's hyperparameters set (hold deadband,
     station-approach controller)."""
     share = float(params.get("approach_brake") or 0.0)

@@ -33,7 +33,10 @@ from limetime_env.vehicle import Vehicle
 RANDOM = "random"
 """Route name that selects the random-route sampler."""
 
-VEC_ENV_CLASSES: dict[str, type[VecEnv]] = {"dummy": DummyVecEnv, "subproc": SubprocVecEnv}
+VEC_ENV_CLASSES: dict[str, type[DummyVecEnv] | type[SubprocVecEnv]] = {
+    "dummy": DummyVecEnv,
+    "subproc": SubprocVecEnv,
+}
 """``--vec-env`` choices."""
 
 
@@ -86,11 +89,12 @@ class EnvConfig:
         """A single environment (``route`` overrides the configured one)."""
         import limetime_env.envs  # noqa: F401  (registers LiMETIME-v0)
 
-        if route is None:
-            route = self.sampler(seed) if self.is_random else self.route_obj()
+        source: Route | RouteMixture | None = route
+        if source is None:
+            source = self.sampler(seed) if self.is_random else self.route_obj()
         env = gym.make(
             ENV_ID,
-            route=route,
+            route=source,
             vehicle=self.vehicle_obj(),
             efficiency_map=self.map_obj(),
             **self.env_kwargs,

@@ -438,7 +438,8 @@ def evaluate_policy(
             gap = None if own is None or expert == 0.0 else 100.0 * (own - expert) / abs(expert)
             result = _with(result, expert_objective_MJ=expert, gap_pct=gap)
         episodes.append(result)
-    return Evaluation(name or getattr(driver, "name", "driver"), tuple(episodes))
+    label = name if name else getattr(driver, "name", "driver")
+    return Evaluation(label, tuple(episodes))
 
 
 def evaluate_on_routes(
@@ -451,7 +452,7 @@ def evaluate_on_routes(
 ) -> Evaluation:
     """:func:`evaluate_policy` on each route in turn, pooled into one :class:`Evaluation`."""
     episodes: list[EpisodeResult] = []
-    label = name or getattr(driver, "name", "driver")
+    label = name if name else getattr(driver, "name", "driver")
     for r in routes:
         route = r if isinstance(r, Route) else config.with_route(r).route_obj()
         env = config.make(route=route)

@@ -39,7 +39,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Any
+from typing import Any, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
@@ -212,6 +212,7 @@ class FeatureWrapper(gym.Wrapper):
         super().__init__(env)
         self.features = features
         box = env.observation_space
+        assert isinstance(box, spaces.Box), "the base observation space is a Box"
         low, high = features.bounds()
         self.observation_space = spaces.Box(
             np.concatenate([box.low, low]).astype(np.float32),
@@ -223,6 +224,6 @@ class FeatureWrapper(gym.Wrapper):
         obs, info = self.env.reset(**kwargs)
         return self.features.augment(obs, self.env, info), info
 
-    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+    def step(self, action: Any) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
         obs, reward, terminated, truncated, info = self.env.step(action)
         return self.features.augment(obs, self.env, info), reward, terminated, truncated, info

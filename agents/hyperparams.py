@@ -382,13 +382,14 @@ def check_overrides(algo: str, overrides: dict[str, Any]) -> None:
             )
         sub = _sub_keys(algo, first)
         second = rest.partition(".")[0]
-        if rest and sub is None:
-            raise UsageError(f"--hyperparams {key}: {first} takes no nested keys")
-        if rest and second not in sub:
-            raise UsageError(
-                f"--hyperparams {key}: unknown {first} key {second!r} for {algo}; "
-                f"valid: {', '.join(sub)}"
-            )
+        if rest:
+            if sub is None:
+                raise UsageError(f"--hyperparams {key}: {first} takes no nested keys")
+            if second not in sub:
+                raise UsageError(
+                    f"--hyperparams {key}: unknown {first} key {second!r} for {algo}; "
+                    f"valid: {', '.join(sub)}"
+                )
 
 
 def _numeric(x: Any) -> Any:

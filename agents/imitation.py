@@ -75,7 +75,9 @@ def new_model(
         env = DummyVecEnv([lambda: FeatureWrapper(config.make(), features)])
     else:
         env = DummyVecEnv([config.make])
-    kwargs = algo_kwargs(algo, params, n_actions=int(env.action_space.shape[0]))
+    shape = env.action_space.shape
+    assert shape is not None, "the environment's action space is a Box"
+    kwargs = algo_kwargs(algo, params, n_actions=int(shape[0]))
     with warnings.catch_warnings():  # rollout sizes are for training, not for cloning
         warnings.filterwarnings("ignore", message=".*mini-batch size.*")
         return ALGOS[algo](params.get("policy", "MlpPolicy"), env, seed=seed, verbose=0, **kwargs)

@@ -56,7 +56,7 @@ import time
 from collections.abc import Callable
 from dataclasses import asdict
 from pathlib import Path
-from typing import Any
+from typing import Any, TypedDict
 
 import numpy as np
 
@@ -107,13 +107,24 @@ def rl_args(config: ExperimentConfig, out: Path) -> Any:
     )
 
 
+class _DaggerRounds(TypedDict, total=False):
+    """The DAgger options of :class:`agents.pipeline.ImitationArgs` (empty for a BC clone)."""
+
+    dagger_rounds: int
+    dagger_episodes: int
+
+
 def clone_args(config: ExperimentConfig, out: Path, dagger: bool) -> Any:
     """The :class:`agents.pipeline.ImitationArgs` of the ``imitation`` part's DAgger clone
     (``<out>/dagger-<route>``) or, ``dagger=False``, its BC clone (``<out>/bc-<route>``)."""
     from agents.pipeline import ImitationArgs
 
     part = config.imitation
-    rounds = {"dagger_rounds": part.dagger_rounds, "dagger_episodes": part.dagger_episodes}
+    rounds: _DaggerRounds = (
+        {"dagger_rounds": part.dagger_rounds, "dagger_episodes": part.dagger_episodes}
+        if dagger
+        else {}
+    )
     return ImitationArgs(
         out=str(out / f"{'dagger' if dagger else 'bc'}-{part.route}"),
         route=part.route,
@@ -125,7 +136,7 @@ def clone_args(config: ExperimentConfig, out: Path, dagger: bool) -> Any:
         seed=part.seed,
         hyperparams=copy.deepcopy(part.hyperparams),
         overwrite=True,
-        **(rounds if dagger else {}),
+        **rounds,
     )
 
 
@@ -414,15 +425,16 @@ def _evaluate(
     ``no_hold`` switches a learned driver's hold deadband off, ``guards=False`` its arrival
     and braking-curve guards (the stop guard stays), to show what they do; ``share`` sets its
     station-approach controller's share, 0 = off)."""
-    from agents.drivers import load_driver
+    from agents.drivers import SB3Driver, load_driver
 
     driver = load_driver(spec, config)
-    if no_hold:
-        driver.hold_tolerance = 0.0
-    if share is not None:
-        driver.approach_brake = share
-    if not guards:
-        driver.arrival_guard = driver.curve_guard = False
+    if isinstance(driver, SB3Driver):  # only learned drivers have supervision layers
+        if no_hold:
+            driver.hold_tolerance = 0.0
+        if share is not None:
+            driver.approach_brake = share
+        if not guards:
+            driver.arrival_guard = driver.curve_guard = False
     evaluation = evaluate_on_routes(driver, config, routes, refs, 1, name=label)
     if keep is not None:
         keep.append(evaluation)

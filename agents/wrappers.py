@@ -20,7 +20,7 @@ evaluation by :class:`agents.drivers.SB3Driver` through the same functions.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
@@ -104,7 +104,7 @@ class IncrementalAction(gym.Wrapper):
         self._base = base_action(self.env, info)
         return obs, info
 
-    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+    def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
         delta = float(np.asarray(action, dtype=float).reshape(-1)[0])
         if not np.isfinite(delta):
             raise ValueError(f"action must be finite, got {action!r}")

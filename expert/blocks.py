@@ -11,6 +11,7 @@ region formulation (the thesis's δ/z, or the compact disaggregated one).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -62,8 +63,8 @@ class PwaRegions:
     """
 
     kind: str
-    expression: object
-    region: object
+    expression: Callable[[PwaFunction], NodeExpr]
+    region: Callable[[np.ndarray], np.ndarray]
 
 
 # ---------------------------------------------------------------------------- variables
@@ -302,6 +303,7 @@ def add_comfort(model: MilpModel, problem: Problem) -> None:
     """
     if problem.comfort == 0.0 or problem.n < 2:
         return
+    assert problem.comfort is not None, "Problem.__post_init__ resolves comfort to a float"
     u = model.variables["u"]
     Y = model.add_variables("Y", problem.n - 1, lb=0.0)
     model.add_constraints("comfort_up", [(Y, 1.0), (u[1:], -1.0), (u[:-1], 1.0)], lo=0.0)

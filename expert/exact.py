@@ -141,7 +141,7 @@ def exact_data(
     n = route.n
     return ExactData(
         lengths=np.asarray(route.lengths, dtype=float),
-        eta=eta(c2, co.m_rho),
+        eta=np.asarray(eta(c2, co.m_rho)),  # an array for array c2
         c0=c0,
         m_rho=co.m_rho,
         e_upper=0.5 * v_up * v_up,

@@ -181,7 +181,10 @@ def _relinearise(
     co = interval_coefficients(route, vehicle)
     n = data.n
     Er = np.asarray(traj.E, dtype=float)
-    stall = traj.stall_interval if traj.stalled else n
+    stall = n
+    if traj.stalled:
+        assert traj.stall_interval is not None, "a stalled replay records its interval"
+        stall = traj.stall_interval
     ref = np.where(np.arange(n + 1) <= stall, Er, E)
     ref = np.where(np.isfinite(ref), ref, E)
     v_bar = np.maximum(np.sqrt(ref[:-1] + ref[1:]), 0.5)

@@ -273,6 +273,7 @@ def add_deadline(model: MilpModel, data: ExactData) -> None:
     (:meth:`ExactLP.set_arrival_floor`).
     """
     t = model.variables["t"]
+    assert data.time_offset is not None, "ExactData.__post_init__ fills time_offset"
     rhs = data.trip_time - float(np.sum(data.time_offset))
     model.add_constraints("deadline", [(t[None, :], 1.0)], hi=rhs, labels=["arrival"])
 
@@ -394,7 +395,10 @@ class ExactLP:
             return
         E, t = self.var["E"], self.var["t"]
         start = self.h.getNumRow()
-        idx, val, ptr, lo = [], [], [], []
+        idx: list[int] = []
+        val: list[float] = []
+        ptr: list[int] = []
+        lo: list[float] = []
         for c in cuts:
             ptr.append(len(idx))
             i = c.interval
@@ -466,6 +470,7 @@ class ExactLP:
     def set_deadline(self, trip_time: float) -> None:
         """Change ``T_max`` (right-hand side of the deadline row)."""
         self.data.trip_time = trip_time
+        assert self.data.time_offset is not None, "ExactData.__post_init__ fills time_offset"
         rhs = trip_time - float(np.sum(self.data.time_offset))
         self.h.changeRowBounds(self.rows["deadline"].start, -INF, rhs)
 
@@ -483,7 +488,8 @@ class ExactLP:
         self.data = data
         rows = self.rows["force_recursion"].rows.astype(np.int32)
         rhs = np.asarray(data.c0, dtype=float) / KN
-        self.h.changeRowsBounds(rows.size, rows, rhs, rhs)
+        # highspy's stubs omit Highs.changeRowsBounds, which the extension defines
+        self.h.changeRowsBounds(rows.size, rows, rhs, rhs)  # type: ignore[attr-defined]
         self.set_deadline(data.trip_time)
 
     def set_start(self, e_start: float) -> None:
@@ -528,6 +534,7 @@ class ExactLP:
             const += c.c
         for j in range(n + 1):
             self.h.changeCoeff(r, int(E[j]), float(coef[j]))
+        assert self.data.time_offset is not None, "ExactData.__post_init__ fills time_offset"
         rhs = self.data.trip_time - float(np.sum(self.data.time_offset)) - const
         self.h.changeRowBounds(r, rhs, INF)
 

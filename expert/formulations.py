@@ -119,6 +119,7 @@ def build_limetime_literal(problem: Problem) -> BuiltModel:
     model, regions = _core(problem, "limetime-literal", compact=False)
     if problem.objective != "energy":
         return BuiltModel(model, _decoder(model, regions, None), energy="battery")
+    assert problem.efficiency_map is not None, "needs_map: the solver checks for a map"
     cells = cell_table(problem.efficiency_map, problem.vehicle, problem.rpm_top)
     v_pwa = eff.add_pwa_speed(model, problem, regions.expression(problem.pwa.speed))
     trq = eff.add_torque(model, problem, cells)
@@ -141,6 +142,7 @@ def build_limetime(problem: Problem) -> BuiltModel:
     model, regions = _core(problem, "limetime", compact=True)
     if problem.objective != "energy":
         return BuiltModel(model, _decoder(model, regions, None), energy="battery")
+    assert problem.efficiency_map is not None, "needs_map: the solver checks for a map"
     cells = cell_table(problem.efficiency_map, problem.vehicle, problem.rpm_top)
     merged = merge_cells(cells)
     eff.add_efficiency_cells(model, problem, merged, regions.expression(problem.pwa.speed))

@@ -147,11 +147,10 @@ class Problem:
             raise ValueError(
                 f"deadline must be one of {', '.join(DEADLINES)}, got {self.deadline!r}"
             )
-        if self.comfort is None:
-            object.__setattr__(self, "comfort", default_comfort(self.vehicle))
-        object.__setattr__(self, "comfort", float(self.comfort))
-        if not (math.isfinite(self.comfort) and self.comfort >= 0):
-            raise ValueError(f"comfort (λ) must be a finite number >= 0, got {self.comfort!r}")
+        comfort = float(default_comfort(self.vehicle) if self.comfort is None else self.comfort)
+        object.__setattr__(self, "comfort", comfort)
+        if not (math.isfinite(comfort) and comfort >= 0):
+            raise ValueError(f"comfort (λ) must be a finite number >= 0, got {comfort!r}")
         if self.objective not in ("energy", "min_time", "max_time"):
             raise ValueError(f"objective must be energy, min_time or max_time: {self.objective!r}")
 

@@ -22,16 +22,26 @@ function ``f`` exactly, by dynamic programming over the grid.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import overload
 
 import numpy as np
 
 
+@overload
+def time_function(E: np.ndarray) -> np.ndarray: ...
+@overload
+def time_function(E: float) -> float: ...
 def time_function(E: np.ndarray | float) -> np.ndarray | float:
     """``f(E) = 1/(2√(2E))`` [s/m]; the trapezoid rule gives ``Δt = Δs (f(E_i) + f(E_{i+1}))``."""
     return 0.5 / np.sqrt(2.0 * np.asarray(E, dtype=float))
 
 
+@overload
+def speed_function(E: np.ndarray) -> np.ndarray: ...
+@overload
+def speed_function(E: float) -> float: ...
 def speed_function(E: np.ndarray | float) -> np.ndarray | float:
     """``g(E) = √(2E)`` [m/s]."""
     return np.sqrt(2.0 * np.asarray(E, dtype=float))
@@ -176,7 +186,9 @@ def _lsq_from_moments(m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray
     return a, b, np.maximum(sse, 0.0)
 
 
-def _fit_region(F, lo: float, hi: float, step: float) -> tuple[float, float]:
+def _fit_region(
+    F: Callable[[np.ndarray], np.ndarray], lo: float, hi: float, step: float
+) -> tuple[float, float]:
     E = np.arange(max(lo, step), hi + 1e-9, step)
     if E.size < 2:
         E = np.linspace(max(lo, 1e-3), hi, 3)

@@ -103,7 +103,7 @@ def _job_setup(key: str, time_limit: float | None) -> tuple[str, str | None, flo
 def solve_job(route: int, key: str, *, time_limit: float | None = 60.0) -> Run:
     """Solve and validate one (route, formulation key) of the case study."""
     form, emap, limit = _job_setup(key, time_limit)
-    opts = {"threads": 1} | ({"time_limit": limit} if limit else {})
+    opts: dict[str, Any] = {"threads": 1} | ({"time_limit": limit} if limit else {})
     plan = solve(f"thesis-{route}", efficiency_map=emap, formulation=form, **opts)
     return Run(route, key, plan, validate(plan))
 
@@ -278,11 +278,11 @@ def render(runs: dict[tuple[int, str], Run], routes: list[int], figures: dict[in
         if has_lit:
             p = runs[(i, "limetime-literal")].plan
             lit_s = f" {p.solve_time_s:.2f}{_flag(p)} |"
-        t = td.TABLE13_S[i]
+        ts = td.TABLE13_S[i]
         L.append(
-            f"| {i} | {lit.solve_time_s:.3f} | {t[0]:.2f} | {eff.solve_time_s:.2f}{_flag(eff)} |"
-            f"{lit_s} {t[1]:.2f} | {eff.solve_time_s / max(lit.solve_time_s, 1e-9):.1f} | "
-            f"{t[1] / t[0]:.2f} |"
+            f"| {i} | {lit.solve_time_s:.3f} | {ts[0]:.2f} | {eff.solve_time_s:.2f}{_flag(eff)} |"
+            f"{lit_s} {ts[1]:.2f} | {eff.solve_time_s / max(lit.solve_time_s, 1e-9):.1f} | "
+            f"{ts[1] / ts[0]:.2f} |"
         )
     L += [
         "",

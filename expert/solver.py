@@ -316,6 +316,7 @@ def warm_start(problem: Problem, built: BuiltModel, solver: SolverOptions) -> np
     first_traction = int(np.flatnonzero(~cells.regen)[0])
     for _ in range(WARM_START_ROUNDS):
         d = built.decode(best.x)
+        assert d.cell is not None, "a model with cells decodes the chosen cell"
         rows, cols = d.cell[:, 0], d.cell[:, 1]
         k_plus = cells.factor[np.where(cells.regen[rows], first_traction, rows), cols]
         k_minus = cells.factor[regen_rows[0], cols] if regen_rows.size else np.zeros(problem.n)
@@ -341,6 +342,8 @@ def assemble_plan(
     notes: tuple[str, ...] = (),
 ) -> Plan:
     """The :class:`Plan` of a solved model: decode, then price each interval (SPEC §4)."""
+    assert run.x is not None, "assemble_plan is called with a solved run"
+    assert problem.comfort is not None, "Problem.__post_init__ resolves comfort to a float"
     d = built.decode(run.x)
     veh, route = problem.vehicle, problem.route
     E = np.maximum(d.E, 0.0)
@@ -419,7 +422,7 @@ def time_bounds(problem: Problem, solver: SolverOptions) -> tuple[float, float |
     """
     spec = get_formulation("literature")
     quick = SolverOptions(mip_rel_gap=1e-6, threads=solver.threads, time_limit=solver.time_limit)
-    out = []
+    out: list[float | None] = []
     for objective in ("min_time", "max_time"):
         if objective == "max_time" and problem.deadline != "equal":
             out.append(None)
@@ -436,7 +439,9 @@ def time_bounds(problem: Problem, solver: SolverOptions) -> tuple[float, float |
                 conflict=conflict,
             )
         out.append(float(run.x[built.model.variables["t"][-1]]))
-    return out[0], out[1]
+    t_min = out[0]
+    assert t_min is not None, "the minimum running time is always solved for"
+    return t_min, out[1]
 
 
 def iis_names(h: highspy.Highs, model: MilpModel, limit: int = 12) -> tuple[str, ...]:

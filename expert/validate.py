@@ -184,10 +184,11 @@ class Validation:
         """One line about the arrival, in capitals when the plan fails under exact dynamics;
         it states the deadline and the on-time tolerance :data:`ARRIVAL_TOL`."""
         traj, T = self.trajectory, self.plan.trip_time
-        if self.failed:
+        failure = self.failure  # None exactly when the trip did not fail
+        if failure is not None:
             where = "" if traj.stall_interval is None else f" in interval {traj.stall_interval}"
             return (
-                f"FAILED {self.failure.removeprefix('failed ')}: NEVER ARRIVES under the exact "
+                f"FAILED {failure.removeprefix('failed ')}: NEVER ARRIVES under the exact "
                 f"dynamics (stops{where}; deadline {T:g} s)"
             )
         lead = (

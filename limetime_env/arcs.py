@@ -50,6 +50,7 @@ from __future__ import annotations
 import math
 
 _INF = math.inf
+_NAN = math.nan
 
 # ---------------------------------------------------------------------------------- helpers
 
@@ -124,7 +125,9 @@ def _polydivmod(p: list[float], n: list[float]) -> tuple[list[float], list[float
     return quo, rem[:d]
 
 
-def _quadratic_roots(n0: float, n1: float, n2: float) -> tuple[list[float], tuple | None]:
+def _quadratic_roots(
+    n0: float, n1: float, n2: float
+) -> tuple[list[float], tuple[float, float] | None]:
     """Real roots (sorted) or the complex pair ``(c, e)``, ``Q = (v − c)² + e``, of
     ``n2 v² + n1 v + n0`` (stable formulas)."""
     disc = n1 * n1 - 4.0 * n2 * n0
@@ -233,7 +236,7 @@ class ForceLaw:
         d = len(n) - 1
         self.lead = n[-1]
         roots: list[float] = []
-        pair: tuple | None = None
+        pair: tuple[float, float] | None = None
         if d == 1:
             roots = [-n[0] / n[1]]
         elif d == 2:
@@ -398,7 +401,11 @@ class Arc:
         "_sp_a",
         "_sp_ma",
         "_gap",
+        "_ra",
+        "_rb",
     )
+
+    _pair: tuple[float, float, float, float, float, float, float, float] | None
 
     def __init__(self, law: ForceLaw, va: float, direction: int) -> None:
         self.law = law
@@ -417,6 +424,9 @@ class Arc:
                 if behind is None or -dist < (va - behind) * direction:
                     behind, ib = r, j
         self.ahead, self.behind = ahead, behind
+        # the same roots as floats (NaN when absent) for the formulas of the modes that have them
+        self._ra = _NAN if ahead is None else ahead
+        self._rb = _NAN if behind is None else behind
         if ahead is not None and behind is not None:
             self.mode = _MODE_LR
             self._gap = ahead - behind
@@ -444,6 +454,7 @@ class Arc:
             c, e = law.pair
             xa = va - c
             lead = law.lead
+            assert law.pair_s is not None and law.pair_t is not None  # present with the pair
             bs, cs = law.pair_s
             bt, ct = law.pair_t
             self._pair = (
@@ -466,31 +477,31 @@ class Arc:
         mode = self.mode
         va = self.va
         if mode == _MODE_R:
-            dv = -(self.ahead - va) * math.expm1(-x)
-            return (va + dv if x < 1.0 else self.ahead - (self.ahead - va) * math.exp(-x)), dv
+            dv = -(self._ra - va) * math.expm1(-x)
+            return (va + dv if x < 1.0 else self._ra - (self._ra - va) * math.exp(-x)), dv
         if mode == _MODE_V:
             dv = self.direction * x
             return va + dv, dv
         if mode == _MODE_L:
-            dv = (va - self.behind) * math.expm1(x)
+            dv = (va - self._rb) * math.expm1(x)
             return va + dv, dv
         tau = self._tau_a + x
         dv = self._gap * _sigmoid(tau) * _sigmoid(-self._tau_a) * -math.expm1(-x)
         if tau > 0.0:
-            return self.ahead - self._gap * _sigmoid(-tau), dv
-        return self.behind + self._gap * _sigmoid(tau), dv
+            return self._ra - self._gap * _sigmoid(-tau), dv
+        return self._rb + self._gap * _sigmoid(tau), dv
 
     def parameter(self, v: float) -> float:
         """Parameter ``x`` of speed ``v`` (between ``va`` and the asymptote)."""
         mode = self.mode
         va = self.va
         if mode == _MODE_R:
-            return -math.log1p((va - v) / (self.ahead - va))
+            return -math.log1p((va - v) / (self._ra - va))
         if mode == _MODE_V:
             return (v - va) * self.direction
         if mode == _MODE_L:
-            return math.log1p((v - va) / (va - self.behind))
-        return math.log1p((v - va) / (va - self.behind)) - math.log1p((va - v) / (self.ahead - va))
+            return math.log1p((v - va) / (va - self._rb))
+        return math.log1p((v - va) / (va - self._rb)) - math.log1p((va - v) / (self._ra - va))
 
     def inside(self, v: float) -> bool:
         """Whether speed ``v`` lies on the arc (from ``va`` towards the asymptote or 0)."""
@@ -586,7 +597,7 @@ class Arc:
         if not (lo < x < hi) or x != x:
             x = 0.5 * (lo + hi) if hi < _INF else lo + 1.0 + abs(lo)
         tol = 1e-14 * target
-        best = None
+        best: tuple[float, float, float]  # set by the first iteration
         for _ in range(60):
             s, t, v = self.distance_time(x)
             r = s - target
@@ -606,7 +617,7 @@ class Arc:
                 best = self.distance_time(x)
                 break
             x = x_new
-        return best  # type: ignore[return-value]
+        return best
 
 
 def _poly_integral(c: list[float], a: float, d: float) -> float:

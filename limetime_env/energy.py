@@ -14,7 +14,8 @@ crosses a column edge (and, for a varying force, where the torque crosses a row 
 from __future__ import annotations
 
 import bisect
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 from limetime_env.dynamics import map_cells_linear
 from limetime_env.efficiency_map import EfficiencyMap
@@ -27,6 +28,17 @@ class EnergyModel:
 
     vehicle: Vehicle
     efficiency_map: EfficiencyMap | None = None
+    if TYPE_CHECKING:
+        # Set by __post_init__ (the map constants only with a map); not dataclass fields at run
+        # time, so equality, hashing, repr and asdict see only vehicle and efficiency_map.
+        torque_per_force: float = field(init=False)
+        rpm_per_speed: float = field(init=False)
+        rpm_inner: tuple[float, ...] = field(init=False)
+        torque_inner: tuple[float, ...] = field(init=False)
+        speed_edges_E: tuple[float, ...] = field(init=False)
+        table: tuple[tuple[float, ...], ...] = field(init=False)
+        has_regen_rows: bool = field(init=False)
+        map_regen_efficiency: float = field(init=False)
 
     def __post_init__(self) -> None:
         v = self.vehicle
@@ -45,15 +57,16 @@ class EnergyModel:
             )
             set_(self, "table", m.efficiency)
             set_(self, "has_regen_rows", m.has_regen_rows)
+            set_(self, "map_regen_efficiency", m.regen_efficiency)
 
     # ------------------------------------------------------------------ cell lookup
     def row(self, torque: float) -> int:
         """Torque row (clamped), cells half-open ``[lo, hi)``."""
-        return bisect.bisect_right(self.torque_inner, torque)  # type: ignore[attr-defined]
+        return bisect.bisect_right(self.torque_inner, torque)
 
     def column(self, rpm: float) -> int:
         """RPM column (clamped), cells half-open ``[lo, hi)``."""
-        return bisect.bisect_right(self.rpm_inner, rpm)  # type: ignore[attr-defined]
+        return bisect.bisect_right(self.rpm_inner, rpm)
 
     def start_column(self, E0: float, E1: float) -> int:
         """Column the trajectory occupies just after its start (the lower one when
@@ -62,7 +75,7 @@ class EnergyModel:
         Decided in kinetic-energy space, where :func:`map_cells_linear` finds the crossings, so
         that a start a rounding error away from an edge is never counted on both sides.
         """
-        edges = self.speed_edges_E  # type: ignore[attr-defined]
+        edges = self.speed_edges_E
         if E1 < E0:
             return bisect.bisect_left(edges, E0)
         return bisect.bisect_right(edges, E0)
@@ -70,9 +83,9 @@ class EnergyModel:
     def cell_efficiency(self, row: int, col: int, braking: bool) -> float:
         """Efficiency of a cell; braking on a map without regeneration rows uses the map's
         scalar ``regen_efficiency``."""
-        if braking and not self.has_regen_rows:  # type: ignore[attr-defined]
-            return self.efficiency_map.regen_efficiency  # type: ignore[union-attr]
-        return self.table[row][col]  # type: ignore[attr-defined]
+        if braking and not self.has_regen_rows:
+            return self.map_regen_efficiency
+        return self.table[row][col]
 
     # ------------------------------------------------------------------ constant force
     def constant_force(
@@ -100,7 +113,7 @@ class EnergyModel:
             return wheel, wheel / v.traction_efficiency, ()
         row = self.row(electric * self.torque_per_force)
         col0 = self.start_column(E0, E1)
-        pieces = map_cells_linear(E0, E1, b, eta, distance, self.speed_edges_E, col0)  # type: ignore[attr-defined]
+        pieces = map_cells_linear(E0, E1, b, eta, distance, self.speed_edges_E, col0)
         battery = 0.0
         cells = []
         for col, metres in pieces:

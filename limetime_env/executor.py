@@ -314,6 +314,7 @@ def _prepare(
     keep = contents.rows
     if retry_failed and any(r.get("status") == ERROR for r in keep):
         keep = [r for r in keep if r.get("status") != ERROR]
+        assert contents.header is not None  # a file without a header was started afresh above
         text = _dumps_row(contents.header) + "".join(_dumps_row(r) for r in keep)
         atomic_write_text(path, text)
     elif contents.good_bytes < contents.size:
@@ -412,12 +413,16 @@ def _ray_session(workers: int | None, address: str | None) -> Iterator[tuple[Any
 
     started = False
     if not ray.is_initialized():
-        quiet = {"logging_level": logging.WARNING, "log_to_driver": False}
         if address is None:
-            ray.init(num_cpus=int(workers or 1), include_dashboard=False, **quiet)
+            ray.init(
+                num_cpus=int(workers or 1),
+                include_dashboard=False,
+                logging_level=logging.WARNING,
+                log_to_driver=False,
+            )
         else:
             try:
-                ray.init(address=address, **quiet)
+                ray.init(address=address, logging_level=logging.WARNING, log_to_driver=False)
             except (ConnectionError, RuntimeError, ValueError) as err:
                 message = " ".join(str(err).split())
                 raise UsageError(f"--address {address}: cannot connect to Ray: {message}") from None

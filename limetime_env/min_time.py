@@ -236,11 +236,11 @@ def minimum_time_profile(route: Route, vehicle: Vehicle) -> MinTimeProfile:
     vb = [0.0] * (n + 1)
     vb[n] = min(route.v_end, limits[-1])
     brake_start = [0.0] * n  # distance from the segment start where the braking curve begins
-    brake_curves: list[_Curve] = [None] * n  # type: ignore[list-item]
+    brake_curves: list[_Curve] = []  # filled from the last segment back, reversed below
     for i in range(n - 1, -1, -1):
         v_exit = min(vb[i + 1], limits[i])
         cb = curve(i, vehicle.u_min, v_exit, reverse=True)
-        brake_curves[i] = cb
+        brake_curves.append(cb)
         length = lengths[i]
         hit = cb.at_speed(limits[i]) if v_exit < limits[i] else (0.0, 0.0)
         if cb.direction > 0 and hit is not None and hit[0] < length:
@@ -254,6 +254,7 @@ def minimum_time_profile(route: Route, vehicle: Vehicle) -> MinTimeProfile:
                 f"the train below {v_exit:.2f} m/s at {pos[i + 1]:.0f} m"
             )
         vb[i] = min(v_at, limits[i])
+    brake_curves.reverse()
     # ---- forward pass: full traction under the cap min(V, v_b)
     v_in = min(route.v_start, limits[0])
     if route.v_start > vb[0] * (1.0 + 1e-9) + 1e-9:

@@ -102,22 +102,22 @@ class AppliedForceLaws:
                 cuts.append(pr / (b - ff))
         cuts = sorted(set(c for c in cuts if 0.0 < c < _INF))
         edges = [0.0] + cuts + [_INF]
-        out = []
+        out: list[tuple[float, float, float, float, float, float]] = []
         for lo, hi in zip(edges[:-1], edges[1:], strict=False):
             vm = 0.5 * (lo + hi) if hi < _INF else 2.0 * lo + 1.0
-            power_limited = pr is not None and pr / vm < re
-            elim = pr / vm if power_limited else re
+            p_lim = pr if pr is not None and pr / vm < re else None  # the binding power limit
+            elim = p_lim / vm if p_lim is not None else re
             # applied braking = min(B, e_lim + F_f); electric = min(B, e_lim)
             if b <= elim + ff:
                 alpha, beta = -b, 0.0
-            elif power_limited:
-                alpha, beta = -ff, -pr
+            elif p_lim is not None:
+                alpha, beta = -ff, -p_lim
             else:
                 alpha, beta = -(re + ff), 0.0
             if b <= elim:
                 ae, be = -b, 0.0
-            elif power_limited:
-                ae, be = 0.0, -pr
+            elif p_lim is not None:
+                ae, be = 0.0, -p_lim
             else:
                 ae, be = -re, 0.0
             if out and out[-1][2:] == (alpha, beta, ae, be):
@@ -196,7 +196,7 @@ class _Context:
 
 def _context(stepper: IntervalStepper) -> _Context:
     """The numerical constants of a stepper, built on first use and kept on it."""
-    ctx = stepper.__dict__.get("_numerical_context")
+    ctx: _Context | None = stepper.__dict__.get("_numerical_context")
     if ctx is None:
         ctx = _Context(stepper)
         stepper._numerical_context = ctx

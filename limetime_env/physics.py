@@ -37,7 +37,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, overload
 
 import numpy as np
 
@@ -71,6 +71,10 @@ def closed_form_applies(vehicle: Vehicle) -> bool:
     return vehicle.r1 == 0.0 and not vehicle.has_power_limit
 
 
+@overload
+def eta(c2: float, m_rho: float) -> float: ...
+@overload
+def eta(c2: np.ndarray, m_rho: float) -> np.ndarray: ...
 def eta(c2: float | np.ndarray, m_rho: float) -> float | np.ndarray:
     """``η = −2 c2/(mρ)`` [1/m], the coefficient of ``E`` in ``dE/ds`` (``= −a2/ρ`` for the
     thesis vehicle); floats or arrays."""

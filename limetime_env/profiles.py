@@ -181,8 +181,12 @@ class _Planner:
             if _end_gap(st, i, e_top, self.u_min, allow[i + 1]) <= 0.0:
                 allow[i] = e_top
                 continue
+
+            def start_gap(e0: float, i: int = i) -> float:
+                return _end_gap(st, i, e0, self.u_min, allow[i + 1])
+
             allow[i] = _largest_root(
-                lambda e0, i=i: _end_gap(st, i, e0, self.u_min, allow[i + 1]),
+                start_gap,
                 0.0,
                 e_top,
                 xtol=1e-15 * e_top,
@@ -245,8 +249,12 @@ class _Planner:
             res = st.step(i, E, u_hi)
             u = u_hi
             if not (res.stalled or res.E1 <= target):
+
+                def force_gap(x: float, i: int = i, E: float = E, target: float = target) -> float:
+                    return _end_gap(st, i, E, x, target)
+
                 u = _largest_root(
-                    lambda x, i=i, E=E, target=target: _end_gap(st, i, E, x, target),
+                    force_gap,
                     u_lo,
                     u_hi,
                     xtol=1e-13 * (u_hi - u_lo),

@@ -22,7 +22,7 @@ import math
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -35,6 +35,9 @@ from limetime_env.physics import interval_coefficients
 from limetime_env.route import Route, resolve_route
 from limetime_env.vehicle import Vehicle
 from limetime_env.vehicle import preset_names as vehicle_presets
+
+if TYPE_CHECKING:
+    from limetime_env.numerical import _Context
 
 OVERSPEED_TOL = 1e-6
 """Speeds up to this much [m/s] above a limit are rounding, not overspeed."""
@@ -54,6 +57,9 @@ class IntervalStepper:
     ``phi`` and ``lengths`` are their per-interval tuples of Python floats) and the map constants
     once; :meth:`step` is the hot path of :func:`simulate` and of the environment.
     """
+
+    _numerical_context: _Context
+    """Constants of the numerical path (:mod:`limetime_env.numerical`), set on first use."""
 
     def __init__(
         self, route: Route, vehicle: Vehicle, efficiency_map: EfficiencyMap | None = None

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from importlib import resources
 from pathlib import Path
+from typing import Any
 
 from limetime_env.route import Route, Segment
 
@@ -96,7 +97,7 @@ def thesis_route(index: int, amplitude_permil: float, *, calibrated: bool) -> Ro
             + ("calibrated to" if calibrated else "NOT YET calibrated to")
             + f" the Table 11 literature energy {TABLE11_NO_EFF_MJ[index]} MJ."
         )
-    meta = {"thesis_route": index, "reconstructed": reconstructed}
+    meta: dict[str, Any] = {"thesis_route": index, "reconstructed": reconstructed}
     if reconstructed:
         meta |= {
             "shape": list(shape),

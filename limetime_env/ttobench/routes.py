@@ -14,6 +14,9 @@ from limetime_env.ttobench.journeys import _journey_window, load_journey
 from limetime_env.ttobench.sources import _load, list_shipped
 from limetime_env.ttobench.tracks import EPS_POSITION, Track, load_track
 
+_FileArg = str | Path | Mapping[str, Any]
+"""A TTOBench file as the loaders take it: a path, a shipped id or a parsed dict."""
+
 _STOP_SELECTION = re.compile(r"(.+)\[(\d+)-(\d+)\]")
 """``<track>[i-j]``: a track with a stop selection, as in the route names."""
 
@@ -153,7 +156,7 @@ def route_from_ttobench(
     return route
 
 
-def _journey_as_track(track: object) -> tuple[object, object]:
+def _journey_as_track(track: _FileArg) -> tuple[_FileArg, _FileArg | None]:
     """(track, journey) when ``track`` actually names a journey, else (track, None)."""
     if isinstance(track, str) and track.removeprefix("ttobench:") in list_shipped()["journeys"]:
         return load_journey(track).associated_track, track

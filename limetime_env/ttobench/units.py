@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import Any, overload
 
 from limetime_env.constants import KMH
 from limetime_env.ttobench.sources import _Source
@@ -33,6 +33,12 @@ def _normalise_unit(unit: str) -> str:
     return "".join(unit.split()).replace("²", "^2").replace("**", "^")
 
 
+@overload
+def _unit_factor(unit: object, accepted: Mapping[str, float], where: str) -> float: ...
+@overload
+def _unit_factor(
+    unit: object, accepted: Mapping[str, float | None], where: str
+) -> float | None: ...
 def _unit_factor(unit: object, accepted: Mapping[str, float | None], where: str) -> float | None:
     """The SI factor of ``unit`` (None for the special "%"/"-" rules) or a ValueError."""
     if isinstance(unit, str) and _normalise_unit(unit) in accepted:
