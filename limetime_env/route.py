@@ -312,11 +312,12 @@ class Route:
                     f"{source}: timing_points[{k}] must be [position, earliest, latest, v_min, "
                     f"v_max], got {p!r}"
                 )
-            vals = [
+            position = check.finite(f"{source}: timing_points[{k}][0] (position)", p[0])
+            rest = [
                 None if x is None else check.finite(f"{source}: timing_points[{k}][{j}]", x)
-                for j, x in enumerate(p)
+                for j, x in enumerate(p[1:], start=1)
             ]
-            points.append(TimingPoint(*vals))  # type: ignore[arg-type]
+            points.append(TimingPoint(position, *rest))
         return cls(
             name=str(data.get("name", source)),
             segments=tuple(segments),

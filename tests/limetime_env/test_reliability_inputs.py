@@ -413,3 +413,20 @@ def test_on_time_profile_costs_about_one_replay():
         )
     )
     assert t_profile <= 20 * t_replay
+
+
+def test_timing_point_without_position_is_refused(tmp_path) -> None:
+    """A timing point must have a position; the window bounds and speeds may be null."""
+    import json
+
+    from limetime_env import Route
+
+    doc = Route.preset("thesis-1").to_dict()
+    doc["timing_points"] = [[None, 10.0, 20.0, None, None]]
+    path = tmp_path / "route.json"
+    path.write_text(json.dumps(doc))
+    with pytest.raises(ValueError, match=r"timing_points\[0\]\[0\] \(position\)"):
+        Route.load(path)
+    doc["timing_points"] = [[500.0, None, 20.0, None, None]]
+    path.write_text(json.dumps(doc))
+    assert Route.load(path).timing_points[0].position == 500.0
