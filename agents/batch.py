@@ -320,18 +320,18 @@ def solve_item(payload: dict[str, Any]) -> dict[str, Any]:
 
 # ----------------------------------------------------------------------------- evaluate
 def _env_arguments(p: argparse.ArgumentParser) -> None:
-    from agents.cli import _env_options
+    from agents.cli import env_options
 
-    _env_options(p)
+    env_options(p)
 
 
 def _env_options_of(args: argparse.Namespace) -> dict[str, Any]:
-    from agents.cli import _env_kwargs, _map
+    from agents.cli import env_kwargs, map_option
 
     return {
         "vehicle": args.vehicle,
-        "map": _map(args.map),
-        "env_kwargs": _env_kwargs(args.env_kwarg),
+        "map": map_option(args.map),
+        "env_kwargs": env_kwargs(args.env_kwarg),
     }
 
 

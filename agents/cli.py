@@ -45,7 +45,8 @@ def register(sub: Any) -> None:
     _register_results(sub)
 
 
-def _env_options(p: argparse.ArgumentParser, route_default: str | None = "thesis-1") -> None:
+def env_options(p: argparse.ArgumentParser, route_default: str | None = "thesis-1") -> None:
+    """Add the environment options every agents command shares (vehicle, map, env kwargs)."""
     p.add_argument("--vehicle", default="thesis", help="vehicle preset (default: thesis)")
     p.add_argument(
         "--map",
@@ -62,7 +63,7 @@ def _env_options(p: argparse.ArgumentParser, route_default: str | None = "thesis
     )
 
 
-def _env_kwargs(items: list[str]) -> dict[str, Any]:
+def env_kwargs(items: list[str]) -> dict[str, Any]:
     """``["lookahead=3"]`` → ``{"lookahead": 3}`` (keys are checked against the environment
     by :func:`agents.envs.check_env_kwargs` where the config is built)."""
     out = {}
@@ -83,17 +84,18 @@ def _env_kwargs(items: list[str]) -> dict[str, Any]:
     return out
 
 
-def _env_config(args: argparse.Namespace, route: str) -> Any:
+def env_config(args: argparse.Namespace, route: str) -> Any:
     """The checked :class:`agents.envs.EnvConfig` of the options (route, vehicle, map and
     ``--env-kwarg``: unknown names fail here, before any work)."""
     from agents.envs import EnvConfig
 
-    config = EnvConfig(route, args.vehicle, _map(args.map), _env_kwargs(args.env_kwarg))
+    config = EnvConfig(route, args.vehicle, map_option(args.map), env_kwargs(args.env_kwarg))
     config.check()
     return config
 
 
-def _map(name: str) -> str | None:
+def map_option(name: str) -> str | None:
+    """The ``--map`` value for the library: ``"none"`` means no map."""
     return None if name.lower() == "none" else name
 
 
@@ -110,7 +112,7 @@ def _register_train(sub: Any) -> None:
         "--n-envs", type=positive_int, help="parallel envs (default: n_envs of the YAML)"
     )
     p.add_argument("--out", help="run folder (default: runs/<algo>-<route>-s<seed>)")
-    _env_options(p)
+    env_options(p)
     p.add_argument("--init-from", help="run folder whose policy weights start this run")
     p.add_argument(
         "--hyperparams",
@@ -173,7 +175,7 @@ def train_args(args: argparse.Namespace) -> Any:
         out=out,
         route=args.route,
         vehicle=args.vehicle,
-        efficiency_map=_map(args.map),
+        efficiency_map=map_option(args.map),
         timesteps=args.timesteps,
         seed=args.seed,
         n_envs=args.n_envs,
@@ -185,7 +187,7 @@ def train_args(args: argparse.Namespace) -> Any:
         eval_routes=tuple(args.eval_route) if args.eval_route else None,
         max_minutes=args.max_minutes,
         progress=not args.no_progress,
-        env_kwargs=_env_kwargs(args.env_kwarg),
+        env_kwargs=env_kwargs(args.env_kwarg),
         expert_reference=not args.no_expert,
     )
     if stored is not None:
@@ -271,7 +273,7 @@ def _register_evaluate(sub: Any) -> None:
     p.add_argument(
         "--episodes", type=positive_int, help="episodes per route (default 1; not with --suite)"
     )
-    _env_options(p)
+    env_options(p)
     p.set_defaults(vehicle=None, map=None)  # typed or not: --suite refuses typed ones
     p.add_argument("--json", action="store_true", help="print the summaries as JSON")
     p.add_argument("--out", help="also write the JSON to this file")
@@ -292,7 +294,7 @@ def _register_evaluate(sub: Any) -> None:
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar (--suite)")
     add_overwrite(p, "an existing --figure or --out file")
-    p.set_defaults(func=cmd_evaluate)
+    p.set_defaults(func=cmd_evaluate, heartbeat=True)
 
 
 def _adjust_driver(args: argparse.Namespace, driver: Any) -> None:
@@ -321,7 +323,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     if args.figure is not None:
         figure = output_file(args.figure, option="--figure", overwrite=args.overwrite)
     routes = args.route or ["thesis-1"]
-    config = _env_config(args, routes[0])
+    config = env_config(args, routes[0])
     for route in routes[1:]:
         if not config.with_route(route).is_random:
             config.with_route(route).route_obj()
@@ -359,18 +361,18 @@ def _evaluate_suites(args: argparse.Namespace, out: Path | None) -> int:
     from agents.suites import SuiteRunner, load_suite, suite_table
 
     suites = [load_suite(name) for name in args.suite]  # unknown names fail before any work
-    env_kwargs = _env_kwargs(args.env_kwarg)
-    check_env_kwargs(env_kwargs)
+    extra = env_kwargs(args.env_kwarg)
+    check_env_kwargs(extra)
     settings = {"no_guards": bool(args.no_guards), "approach_brake": args.approach_brake}
     runner = SuiteRunner(
-        env_kwargs,
+        extra,
         expert=not args.no_expert,
         progress=not args.no_progress,
         configure=lambda driver: _adjust_driver(args, driver),
         settings=settings,
     )
     for suite in suites:  # expand (and check) every suite before the first trip is driven
-        suite.items[0].check(env_kwargs)
+        suite.items[0].check(extra)
     first = suites[0].items[0]
     for spec in args.model:  # every model is loaded before the first is evaluated
         runner.driver(spec, first)
@@ -408,7 +410,7 @@ def _register_imitate(sub: Any) -> None:
         help="SB3 policy class to clone into (default: ppo)",
     )
     p.add_argument("--route", default="thesis-1", help="route name or 'random'")
-    _env_options(p)
+    env_options(p)
     p.add_argument(
         "--episodes", type=positive_int, default=20, help="expert demonstration episodes"
     )
@@ -432,7 +434,7 @@ def _register_imitate(sub: Any) -> None:
     p.add_argument("--hyperparams", action="append", default=[], metavar="KEY=YAML")
     p.add_argument("--out", required=True, help="run folder of the clone")
     add_overwrite(p, "the files of a non-empty --out folder")
-    p.set_defaults(func=cmd_imitate)
+    p.set_defaults(func=cmd_imitate, heartbeat=True)
 
 
 def _register_ensemble(sub: Any) -> None:
@@ -450,7 +452,7 @@ def _register_ensemble(sub: Any) -> None:
     p.add_argument("--seed", type=nonnegative_int, default=0, help="seed of the first network")
     p.add_argument("--out", required=True, help="run folder of the ensemble")
     add_overwrite(p, "the files of a non-empty --out folder")
-    p.set_defaults(func=cmd_ensemble)
+    p.set_defaults(func=cmd_ensemble, heartbeat=True)
 
 
 def cmd_ensemble(args: argparse.Namespace) -> int:
@@ -475,8 +477,8 @@ def cmd_imitate(args: argparse.Namespace) -> int:
             algo=args.algo,
             route=args.route,
             vehicle=args.vehicle,
-            efficiency_map=_map(args.map),
-            env_kwargs=_env_kwargs(args.env_kwarg),
+            efficiency_map=map_option(args.map),
+            env_kwargs=env_kwargs(args.env_kwarg),
             episodes=args.episodes,
             random_starts=args.random_starts,
             dagger_rounds=args.dagger,
@@ -498,7 +500,7 @@ def cmd_imitate(args: argparse.Namespace) -> int:
 def _register_demos(sub: Any) -> None:
     p = sub.add_parser("demos", help="record closed-loop expert demonstrations (npz / Minari)")
     p.add_argument("--route", default="thesis-1")
-    _env_options(p)
+    env_options(p)
     p.add_argument("--episodes", type=positive_int, default=10)
     p.add_argument("--random-starts", action="store_true")
     p.add_argument("--seed", type=nonnegative_int, default=0)
@@ -509,7 +511,7 @@ def _register_demos(sub: Any) -> None:
         help="also export a Minari dataset, e.g. limetime/thesis-1/expert-v0",
     )
     add_overwrite(p, "an existing --out file or --minari dataset")
-    p.set_defaults(func=cmd_demos)
+    p.set_defaults(func=cmd_demos, heartbeat=True)
 
 
 def cmd_demos(args: argparse.Namespace) -> int:
@@ -530,7 +532,7 @@ def cmd_demos(args: argparse.Namespace) -> int:
         if args.env_kwarg:
             raise UsageError("--minari records the environment's defaults; drop --env-kwarg")
         check_minari_target(args.minari, args.overwrite)
-    config = _env_config(args, args.route)
+    config = env_config(args, args.route)
     expert = PlanOnceExpert(config.vehicle_obj(), config.map_obj())
     starts = expert_start_sampler(config) if args.random_starts else None
     demos = collect_demonstrations(expert, config, args.episodes, args.seed, starts)
@@ -545,7 +547,7 @@ def cmd_demos(args: argparse.Namespace) -> int:
             args.episodes,
             args.route,
             args.vehicle,
-            _map(args.map),
+            map_option(args.map),
             args.seed,
             overwrite=args.overwrite,
         )
@@ -559,7 +561,7 @@ def _register_results(sub: Any) -> None:
     from agents.results_args import add_arguments
 
     add_arguments(p)
-    p.set_defaults(func=cmd_results)
+    p.set_defaults(func=cmd_results, heartbeat=True)
 
 
 def cmd_results(args: argparse.Namespace) -> int:

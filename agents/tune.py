@@ -327,14 +327,14 @@ def block_yaml(block: dict[str, Any], header: list[str]) -> str:
 # ----------------------------------------------------------------------------- the command
 def register(sub: Any) -> None:
     """Add ``limetime tune`` to the ``limetime`` parser."""
-    from agents.cli import _env_options
+    from agents.cli import env_options
 
     p = sub.add_parser(
         "tune", help="hyperparameter search on Optuna (RDB storage, shareable by many machines)"
     )
     p.add_argument("--algo", required=True, help=f"algorithm: {', '.join(SEARCH_SPACES)}")
     p.add_argument("--route", default="random", help="training route, JSON path, or 'random'")
-    _env_options(p)  # --vehicle, --map, --env-kwarg as limetime train has them
+    env_options(p)  # --vehicle, --map, --env-kwarg as limetime train has them
     p.add_argument("--trials", type=positive_int, required=True, help="trials this run adds")
     p.add_argument(
         "--storage",
@@ -704,7 +704,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
 
     import optuna
 
-    from agents.cli import _env_config
+    from agents.cli import env_config
     from agents.evaluate import ExpertReferences
     from agents.hyperparams import check_overrides, parse_overrides
     from agents.train import check_args, evaluation_routes
@@ -712,7 +712,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
 
     fixed = parse_overrides(args.hyperparams)
     check_overrides(args.algo, fixed)
-    config = _env_config(args, args.route)
+    config = env_config(args, args.route)
     setup = TrialSetup(args, config, fixed)
     output_dir(setup.runs, option="--runs", overwrite=True)  # writable; trials add folders
     first = setup.train_args(0, fixed)

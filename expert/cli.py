@@ -67,7 +67,6 @@ from limetime_env.cliutil import (
     UsageError,
     add_overwrite,
     atomic_path,
-    heartbeat,
     nonnegative_float,
     nonnegative_int,
     output_file,
@@ -138,7 +137,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     add_overwrite(p, "existing --save, --log-file and --write-lp files")
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.set_defaults(func=_solve)
+    p.set_defaults(func=_solve, heartbeat=True)  # a long solve prints a line every 10 s
 
     r = subparsers.add_parser(
         "reproduce",
@@ -295,7 +294,6 @@ def _solve(args: argparse.Namespace) -> int:
     with (
         _stdout_to_stderr(args.json),  # HiGHS prints its banner on the C-level stdout
         _staged_log(outputs.get("--log-file")) as log,
-        heartbeat("limetime solve"),  # a long solve prints a line every 10 s
     ):
         if log is not None:
             options["log_file"] = str(log)

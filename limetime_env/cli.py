@@ -7,17 +7,20 @@ Each package contributes its sub-commands through a module with ``register(subpa
 that ``limetime --help``, ``simulate`` and ``solve`` stay fast.
 
 Errors follow one contract (:mod:`limetime_env.cliutil`): a user mistake exits 2 with one line
-``limetime <command>: error: …`` on stderr and no traceback; Ctrl-C exits 130.
+``limetime <command>: error: …`` on stderr and no traceback; Ctrl-C exits 130. A sub-command
+without progress bars of its own sets ``heartbeat=True`` as a parser default: while it runs,
+:func:`~limetime_env.cliutil.heartbeat` prints a "still working" line every 10 s.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import sys
 from collections.abc import Sequence
 
-from limetime_env.cliutil import EXIT_INTERRUPTED, EXIT_USAGE, OneLineParser
+from limetime_env.cliutil import EXIT_INTERRUPTED, EXIT_USAGE, OneLineParser, heartbeat
 
 _COMMAND_MODULES = (
     "limetime_env.cli_sim",
@@ -66,8 +69,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         commands.choices[args.command].error(f"unrecognized arguments: {' '.join(extra)}")
     args.argv = list(sys.argv[1:] if argv is None else argv)  # as typed (run records)
     prog = f"limetime {args.command}"
+    beat = heartbeat(prog) if getattr(args, "heartbeat", False) else contextlib.nullcontext()
     try:
-        return int(args.func(args) or 0)
+        with beat:
+            return int(args.func(args) or 0)
     except KeyboardInterrupt:
         print(f"{prog}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
