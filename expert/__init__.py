@@ -13,10 +13,11 @@ Public API::
 The comfort weight λ defaults to the vehicle's convention (:func:`expert.problem.default_comfort`:
 500 for the thesis vehicle, 0 for others); ``comfort=`` overrides it.
 
-Formulations live in the registry :data:`FORMULATIONS` (:mod:`expert.registry`); a module that
-calls :func:`register_formulation` adds one. ``expert.exact`` is imported here when it exists.
+Formulations live in the registry :data:`FORMULATIONS` (:mod:`expert.registry`, which lists
+the built-in ones explicitly); :func:`register_formulation` adds another.
 
-Modules: :mod:`~expert.model` (sparse MILP container, named blocks → HiGHS),
+Modules: :mod:`~expert.milp` (sparse MILP container, named blocks → HiGHS; the one HiGHS
+runner: options, scheduler, status words, IIS), :mod:`~expert.errors` (one error hierarchy),
 :mod:`~expert.blocks` (thesis §2.1 constraint blocks), :mod:`~expert.efficiency_blocks`
 (§2.2, literal and compact), :mod:`~expert.formulations` (the recipes), :mod:`~expert.solver`
 (:func:`build`, :func:`solve`, warm start, infeasibility diagnosis), :mod:`~expert.plan`,
@@ -28,28 +29,17 @@ Modules: :mod:`~expert.model` (sparse MILP container, named blocks → HiGHS),
 
 from __future__ import annotations
 
-import importlib
-
-from expert import formulations as _formulations  # noqa: F401  (registers the thesis models)
-from expert.errors import InfeasiblePlanError, NoSolutionError
+from expert.errors import ExpertError, InfeasiblePlanError, NoSolutionError
 from expert.plan import Plan
+from expert.policy import ExpertPolicy
 from expert.pwa import PwaTables, fit_pwa, thesis_pwa
 from expert.registry import FORMULATIONS, register_formulation
 from expert.solver import build, solve
 from expert.validate import Validation, validate
 
-for _name in ("expert.exact",):
-    try:
-        importlib.import_module(_name)
-    except ModuleNotFoundError as _err:
-        if _err.name != _name:
-            raise
-
-# After the formulations: expert.policy imports expert.exact (which registers "exact").
-from expert.policy import ExpertPolicy  # noqa: E402
-
 __all__ = [
     "FORMULATIONS",
+    "ExpertError",
     "ExpertPolicy",
     "InfeasiblePlanError",
     "NoSolutionError",

@@ -1,6 +1,6 @@
 """Constraint blocks of the mixed logical dynamical model (thesis §2.1, after Wang et al. 2013).
 
-Each function adds one named block to a :class:`~expert.model.MilpModel`; its docstring
+Each function adds one named block to a :class:`~expert.milp.model.MilpModel`; its docstring
 states the mathematics first. Index conventions: intervals ``i = 0 … N−1`` (force ``u_i``),
 nodes ``i = 0 … N`` (kinetic energy ``E_i`` per unit mass, time ``t_i``).
 
@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from expert.model import MilpModel
+from expert.milp.model import MilpModel
 from expert.problem import Problem
 from expert.pwa import PwaFunction
 

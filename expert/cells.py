@@ -11,6 +11,13 @@ the first row starts at ``TRQ_min = u_min r_w/i_g``, the last ends at ``TRQ_max`
 column starts at (or below) 0 rpm and the last ends at the largest motor speed the model can
 produce. A map without regeneration rows gets one virtual row ``[TRQ_min, 0)`` with its scalar
 ``regen_efficiency`` (reported as row −1).
+
+Both MILP stacks merge cells the same way (:func:`merge_cells`: neighbours of equal efficiency
+in a row are one cell). The thesis formulations use the :class:`MergedCells` in torque and RPM;
+the exact model uses them as :class:`CellBoxes` in force and kinetic energy
+(:func:`cell_boxes`): cell ``(a, b)`` is the box ``trq_lo_a/k ≤ u ≤ trq_hi_a/k``
+(``k = r_w/i_g``) and ``Ê_b ≤ E ≤ Ê_{b+1}`` with ``Ê_b = (rpm_b/κ)²/2`` (κ rpm per m/s).
+(Table 9's regeneration row is one cell; its 25 cells become 15.)
 """
 
 from __future__ import annotations
@@ -146,3 +153,78 @@ def merge_cells(cells: CellTable) -> MergedCells:
         rpm_hi=cells.rpm_hi[hi],
         factor=cells.factor[rows, lo],
     )
+
+
+TORQUE_MARGIN = 1.0
+"""Margin [N] below a row's inner upper torque edge: the environment's cells are half-open
+(``trq_lo ≤ TRQ < trq_hi``), so a force exactly on an inner edge belongs to the row above."""
+
+
+@dataclass(frozen=True)
+class CellBoxes:
+    """Merged cells (:func:`merge_cells`) as boxes in (force, kinetic energy) for the exact
+    model, flat arrays of length K.
+
+    Attributes:
+        row: Row of the cell table.
+        col_first: First column of the box.
+        col_last: Last column of the box.
+        f_lo: Lowest force [N].
+        f_hi: Highest force [N] (inner edges less :data:`TORQUE_MARGIN`).
+        e_lo: Lowest kinetic energy [J/kg].
+        e_hi: Highest kinetic energy [J/kg].
+        factor: Battery per wheel energy: ``1/η`` on traction rows, ``η`` on regeneration rows.
+        efficiency: ``η``.
+    """
+
+    row: np.ndarray
+    col_first: np.ndarray
+    col_last: np.ndarray
+    f_lo: np.ndarray
+    f_hi: np.ndarray
+    e_lo: np.ndarray
+    e_hi: np.ndarray
+    factor: np.ndarray
+    efficiency: np.ndarray
+
+    @property
+    def size(self) -> int:
+        """Number of boxes K."""
+        return int(self.row.size)
+
+
+def cell_boxes(
+    cells: CellTable,
+    torque_per_force: float,
+    rpm_per_speed: float,
+    *,
+    traction_max: float,
+    regen_max: float,
+    e_top: float,
+) -> CellBoxes:
+    """The :class:`CellBoxes` of the merged cells of ``cells`` (:func:`merge_cells`), clipped
+    to the vehicle's force envelope and to kinetic energies up to ``e_top`` [J/kg]."""
+    f_lo = np.maximum(np.asarray(cells.trq_lo) / torque_per_force, -regen_max)
+    f_hi = np.asarray(cells.trq_hi) / torque_per_force
+    f_hi[:-1] -= TORQUE_MARGIN
+    f_hi = np.minimum(f_hi, traction_max)
+    rpm = np.maximum(np.r_[cells.rpm_lo, cells.rpm_hi[-1]], 0.0)  # outer edges may be widened
+    edges = 0.5 * (rpm / rpm_per_speed) ** 2
+    edges[0] = 0.0
+    edges[-1] = max(edges[-1], e_top)
+    out: dict[str, list[float]] = {k: [] for k in CellBoxes.__dataclass_fields__}
+    merged = merge_cells(cells)
+    for a, b, last in zip(merged.row, merged.col_lo, merged.col_hi, strict=True):
+        if f_hi[a] < f_lo[a] or edges[b] > e_top:
+            continue
+        eff = float(cells.efficiency[a, b])
+        out["row"].append(a)
+        out["col_first"].append(b)
+        out["col_last"].append(last)
+        out["f_lo"].append(float(f_lo[a]))
+        out["f_hi"].append(float(f_hi[a]))
+        out["e_lo"].append(float(edges[b]))
+        out["e_hi"].append(float(min(edges[last + 1], e_top)))
+        out["efficiency"].append(eff)
+        out["factor"].append(eff if cells.regen[a] else 1.0 / eff)
+    return CellBoxes(**{k: np.asarray(v) for k, v in out.items()})

@@ -182,7 +182,6 @@ def add_solve_options(parser: argparse.ArgumentParser, seed_option: str = "--see
     ``--threads`` and the HiGHS seed, named ``seed_option`` (``batch solve``'s ``--seed`` is
     the seed of its routes) and read back as ``args.solver_seed``; :func:`solve_options`
     turns them into the arguments of :func:`expert.solve`."""
-    import expert  # noqa: F401  (registers every formulation, including optional modules)
     from expert.problem import DEADLINES
     from expert.registry import FORMULATIONS
 

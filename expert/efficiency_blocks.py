@@ -41,7 +41,7 @@ import numpy as np
 
 from expert.blocks import NodeExpr
 from expert.cells import CellTable, MergedCells
-from expert.model import MilpModel
+from expert.milp.model import MilpModel
 from expert.problem import Problem
 
 

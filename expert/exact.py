@@ -29,7 +29,7 @@ Time limit: ``time_limit`` bounds the whole solve (one :class:`~expert.exact_mod
 shared by every HiGHS run of all phases). When it runs out, the best plan found so far is
 returned with ``notes["stopped"]`` (``"time limit"``) and ``notes["stopped_gap"]`` (the gap
 to the best known bound, ``None`` if none), and :func:`expert.exact_plan.to_plan` reports it as
-not optimal; without any plan :class:`~expert.exact_cuts.SolveStopped` is raised.
+not optimal; without any plan :class:`~expert.errors.SolveStopped` is raised.
 """
 
 from __future__ import annotations
@@ -41,8 +41,7 @@ from typing import Any
 
 import numpy as np
 
-from expert.cells import cell_table
-from expert.exact_cells import merge_cells
+from expert.cells import cell_boxes, cell_table
 from expert.exact_cuts import (
     ARRIVAL_TOL,
     InfeasibleError,
@@ -50,9 +49,10 @@ from expert.exact_cuts import (
     bundle_cuts,
     initial_cuts,
     run_cut_loop,
+    violated_cuts,
 )
 from expert.exact_mip import run_map_loop
-from expert.exact_model import STOP_WORDS, ExactData, ExactLP, ExactSolution, TimeBudget
+from expert.exact_model import ExactData, ExactLP, ExactSolution, TimeBudget
 from limetime_env import EfficiencyMap, Route, Vehicle
 from limetime_env.constants import COMFORT_LAMBDA
 from limetime_env.physics import closed_form_applies, eta, interval_coefficients
@@ -186,7 +186,7 @@ def build_lp(
                 f"envelope; vehicle {vehicle.name!r} has one (use constant efficiencies)"
             )
         rpm_top = vehicle.rpm_per_speed * math.sqrt(2.0 * float(np.max(data.e_upper)))
-        cells = merge_cells(
+        cells = cell_boxes(
             cell_table(efficiency_map, vehicle, rpm_top),
             vehicle.torque_per_force,
             vehicle.rpm_per_speed,
@@ -224,13 +224,11 @@ def minimum_plan_running_time(
     lp.use_time_objective(True)
     for _ in range(400):
         sol = lp.solve()
-        if sol.status != "Optimal":
+        if sol.status != "optimal":
             return math.inf
         exact = float(np.sum(data.times(sol.E)))
         if exact - float(np.sum(sol.t)) <= tol:
             return exact
-        from expert.exact_cuts import violated_cuts
-
         lp.add_exact_time_cuts(violated_cuts(data, sol))
     return exact
 
@@ -359,9 +357,9 @@ def solve_closed_form(
     judge = referee(stepper, data.e_start)
 
     def fail(status: str) -> Exception:
-        if status == "Infeasible":
+        if status == "infeasible":
             return infeasible_deadline_error(route, vehicle)
-        return InfeasibleError(f"exact model of route {route.name!r}: HiGHS status {status!r}")
+        return InfeasibleError(f"exact model of route {route.name!r}: status {status!r}")
 
     rounds = 0
     notes: dict[str, Any] = {}
@@ -388,7 +386,7 @@ def solve_closed_form(
             if not (loop.accepted and loop.solution.has_values):
                 raise SolveStopped(loop.stopped)
             # a plan on time, from an LP stopped before optimality: no bound is known
-            notes.update(stopped=STOP_WORDS[loop.stopped], stopped_gap=None)
+            notes.update(stopped=loop.stopped, stopped_gap=None)
     rounds += loop.rounds
     sol = loop.solution
     traj = replay(stepper, np.asarray(sol.u, dtype=float), data.e_start)
@@ -507,14 +505,10 @@ def solve_thesis_type(
         except SolveStopped as stop:
             # the previous plan stands, but the refinement it needed was not solved: no bound
             # of the refined problem is known
-            result.notes.update(stopped=STOP_WORDS[stop.status], stopped_gap=None)
+            result.notes.update(stopped=stop.status, stopped_gap=None)
             break
         route, result = refined, finer
         history.append((route.n, result.discrepancy))
     result.notes["refinements"] = [{"intervals": n, "energy_discrepancy": d} for n, d in history]
     result.solve_seconds = time.perf_counter() - t0
     return result
-
-
-# Registration of formulation "exact" (expert/__init__.py imports this module).
-from expert import exact_plan as _exact_plan  # noqa: E402, F401

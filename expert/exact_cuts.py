@@ -16,9 +16,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from expert.errors import NoSolutionError
-from expert.exact_model import STOP_WORDS, ExactData, ExactLP, ExactSolution
+from expert.errors import InfeasibleError, SolveStopped
+from expert.exact_model import ExactData, ExactLP, ExactSolution
 from expert.exact_time import Cut, tangent_cut
+from expert.milp.highs import EARLY_STOP
 from limetime_env.constants import PLAN_ARRIVAL_TOL_S
 
 ARRIVAL_TOL = PLAN_ARRIVAL_TOL_S
@@ -31,28 +32,24 @@ CUT_TOL = 1e-7
 MAX_CUT_ROUNDS = 400
 """Safety limit on cut rounds of one loop."""
 
+__all__ = [
+    "ARRIVAL_TOL",
+    "CUT_TOL",
+    "GRID",
+    "MAX_CUT_ROUNDS",
+    "InfeasibleError",
+    "LoopResult",
+    "SolveStopped",
+    "bundle_cuts",
+    "cut_at",
+    "floor_energy",
+    "initial_cuts",
+    "run_cut_loop",
+    "violated_cuts",
+]
+
 GRID = (0.35, 0.55, 0.75, 0.9, 1.0, 1.1, 1.25, 1.45, 1.75)
 """Initial cut speeds as multiples of the route's mean speed."""
-
-
-class InfeasibleError(ValueError):
-    """The exact model has no solution (deadline below the minimum running time, or limits
-    that contradict the boundary speeds)."""
-
-
-class SolveStopped(NoSolutionError):
-    """The time budget ran out (or HiGHS was interrupted) before any plan was found.
-
-    Attributes:
-        status: The HiGHS status that stopped the solve (a key of
-            :data:`~expert.exact_model.STOP_WORDS`).
-    """
-
-    def __init__(self, status: str) -> None:
-        super().__init__(
-            f"the exact solve stopped ({STOP_WORDS.get(status, status)}) before it found a plan"
-        )
-        self.status = status
 
 
 def floor_energy(data: ExactData) -> float:
@@ -174,11 +171,11 @@ def run_cut_loop(
     while True:
         rounds += 1
         sol = lp.solve()
-        if sol.status in STOP_WORDS and not sol.has_values:
+        if sol.status in EARLY_STOP and not sol.has_values:
             return LoopResult(sol, math.nan, rounds, time.perf_counter() - t0, False, sol.status)
-        if sol.status != "Optimal" and sol.status not in STOP_WORDS:
+        if sol.status != "optimal" and sol.status not in EARLY_STOP:
             err = on_infeasible(sol.status) if on_infeasible else None
-            raise err or InfeasibleError(f"exact model: HiGHS status {sol.status!r}")
+            raise err or InfeasibleError(f"exact model: status {sol.status!r}")
         new = violated_cuts(data, sol)
         model_arrival = float(np.sum(data.times(sol.E)))
         T = data.trip_time
@@ -189,7 +186,7 @@ def run_cut_loop(
             late = not math.isfinite(arrival) or arrival > T + tol
         early = data.deadline == "equal" and not late and arrival < T - tol
         done = not late and not early
-        stopped = sol.status if sol.status in STOP_WORDS else None
+        stopped = sol.status if sol.status in EARLY_STOP else None
         if done or rounds >= max_rounds or stopped:
             return LoopResult(sol, arrival, rounds, time.perf_counter() - t0, done, stopped)
         if early or floor_on:

@@ -35,7 +35,7 @@ dynamics and its reported energy and arrival are the simulator's.
 Time limit: one :class:`~expert.exact_model.TimeBudget` is shared by all steps (and the
 refinement levels of :func:`solve_general_refined`). When it runs out, the best replay found so
 far that is feasible under the true dynamics is returned with ``notes["stopped"]``; without one
-:class:`~expert.exact_cuts.SolveStopped` is raised.
+:class:`~expert.errors.SolveStopped` is raised.
 """
 
 from __future__ import annotations
@@ -61,7 +61,7 @@ from expert.exact_cuts import (
     initial_cuts,
     run_cut_loop,
 )
-from expert.exact_model import STOP_WORDS, ExactData, ExactLP, TimeBudget
+from expert.exact_model import ExactData, ExactLP, TimeBudget
 from limetime_env import Route, Vehicle
 from limetime_env.constants import COMFORT_LAMBDA
 from limetime_env.physics import eta as eta_of
@@ -109,9 +109,13 @@ def envelope_violation(traj: Trajectory, vehicle: Vehicle) -> float:
     return worst
 
 
-def _tangent_refs(
+def tangent_refs(
     data: ExactData, E: np.ndarray | None, u: np.ndarray | None, vehicle: Vehicle
 ) -> np.ndarray:
+    """Node energies [J/kg] at which :meth:`~expert.exact_model.ExactLP.set_power_tangents`
+    places the power-envelope tangents: the speed limits without a plan; with a plan ``(E,
+    u)``, the plan's energy (at least the corner energy ``(P/F)²/2``) at nodes next to an
+    interval that uses more than :data:`ACTIVE_SHARE` of the force limit."""
     ref = np.asarray(data.e_upper, dtype=float).copy()
     ref[0], ref[-1] = data.e_start, data.e_end
     if E is None or u is None:
@@ -190,7 +194,7 @@ def _relinearise(
     v_bar = np.maximum(np.sqrt(ref[:-1] + ref[1:]), 0.5)
     c2 = np.asarray(co.c2) + co.c1 / (2.0 * v_bar)
     eta = np.asarray(data.eta) if fixed_eta else eta_of(c2, co.m_rho)
-    new = ExactData(**{**{k: getattr(data, k) for k in _FIELDS}, "eta": eta})
+    new = replace(data, eta=eta)
     a, k = new.recursion
     c0 = np.array(data.c0, dtype=float)
     offset = np.array(data.time_offset, dtype=float)
@@ -206,30 +210,7 @@ def _relinearise(
                 continue
         c0[i] = force - k[i] * (E1 - a[i] * E0)
         offset[i] = dt - new.shapes[i].time(float(E0), float(E1))
-    new.c0, new.time_offset = c0, offset
-    return new
-
-
-_FIELDS = (
-    "lengths",
-    "eta",
-    "c0",
-    "m_rho",
-    "e_upper",
-    "e_start",
-    "e_end",
-    "traction_max",
-    "regen_max",
-    "friction_max",
-    "traction_factor",
-    "regen_factor",
-    "comfort",
-    "trip_time",
-    "deadline",
-    "time_offset",
-    "traction_power",
-    "regen_power",
-)
+    return replace(new, c0=c0, time_offset=offset)
 
 
 def solve_general(
@@ -259,7 +240,7 @@ def solve_general(
     if budget is None:
         budget = TimeBudget(time_limit)
     data = exact_data(route, vehicle, comfort=comfort, deadline=deadline)
-    data.e_upper = data.e_upper * (1.0 - SPEED_MARGIN)
+    data = replace(data, e_upper=data.e_upper * (1.0 - SPEED_MARGIN))
     stepper = IntervalStepper(route, vehicle)
     points: list[tuple[int, float, float]] = []
     E_plan = u_plan = None
@@ -277,7 +258,7 @@ def solve_general(
         else:
             lp.update_surrogate(data)
         has_power = data.traction_power is not None or data.regen_power is not None
-        refs = _tangent_refs(data, E_plan, u_plan, vehicle)
+        refs = tangent_refs(data, E_plan, u_plan, vehicle)
         if has_power:
             lp.set_power_tangents(refs)
 
@@ -285,7 +266,7 @@ def solve_general(
             return float(np.sum(d.times(sol.E)))
 
         def fail(status: str, it: int = it) -> Exception:
-            if status == "Infeasible":
+            if status == "infeasible":
                 err = infeasible_deadline_error(route, vehicle)
                 if it > 0:
                     err = InfeasibleError(
@@ -293,7 +274,7 @@ def solve_general(
                         "tight; try a later deadline)"
                     )
                 return err
-            return InfeasibleError(f"exact model: HiGHS status {status!r}")
+            return InfeasibleError(f"exact model: status {status!r}")
 
         loop = run_cut_loop(
             lp, model_arrival, tol=0.2 * arrival_tol, max_rounds=max_rounds, on_infeasible=fail
@@ -324,7 +305,7 @@ def solve_general(
         ok = ok and over <= ENVELOPE_TOL and not traj.overspeed and not traj.stalled
         if has_power:
             moved = float(
-                np.max(np.abs(_tangent_refs(data, sol.E, np.asarray(sol.u), vehicle) - refs))
+                np.max(np.abs(tangent_refs(data, sol.E, np.asarray(sol.u), vehicle) - refs))
             )
             history[-1]["tangent_shift_J_per_kg"] = moved
             settled = len(history) > 1 and abs(
@@ -372,7 +353,7 @@ def solve_general(
         final = result if result is not None and result.notes["converged"] else best
         if final is None:
             raise SolveStopped(budget.stopped)
-        final.notes.update(stopped=STOP_WORDS[budget.stopped], stopped_gap=None)
+        final.notes.update(stopped=budget.stopped, stopped_gap=None)
         final.notes["energy_discrepancy"] = final.discrepancy
         return final
     assert result is not None
@@ -486,7 +467,7 @@ def solve_general_refined(
             result = solve_general(finer, vehicle, **options)
         except SolveStopped as stop:
             levels.pop()
-            result.notes.update(stopped=STOP_WORDS[stop.status], stopped_gap=None)
+            result.notes.update(stopped=stop.status, stopped_gap=None)
             break
         current = finer
     result.notes["refinement"] = {

@@ -16,7 +16,7 @@ Under a time budget (:class:`~expert.exact_model.TimeBudget`) every MILP leaves
 gives cells (its incumbent, or else the start cells) and its best bound; the loop then ends
 with the best plan so far, reported as stopped (``notes["stopped"]``) with the gap to the
 largest MILP bound (``notes["stopped_gap"]``, ``None`` when no bound is known). Without a
-plan it raises :class:`~expert.exact_cuts.SolveStopped`.
+plan it raises :class:`~expert.errors.SolveStopped`.
 """
 
 from __future__ import annotations
@@ -27,7 +27,8 @@ from typing import Any
 import numpy as np
 
 from expert.exact_cuts import LoopResult, SolveStopped, run_cut_loop
-from expert.exact_model import STOP_WORDS, ExactLP, ExactSolution
+from expert.exact_model import ExactLP, ExactSolution
+from expert.milp.highs import EARLY_STOP
 
 MAP_GAP = 1e-4
 """Relative gap between the MILP bound and the plan at which the map loop stops."""
@@ -96,9 +97,9 @@ def run_map_loop(
         mip = lp.solve(reserve=lp.budget.milp_reserve)
         notes["milp_solves"] += 1
         rounds += 1
-        if mip.status in STOP_WORDS:
+        if mip.status in EARLY_STOP:
             stopped = mip.status
-        elif mip.status != "Optimal":
+        elif mip.status != "optimal":
             raise on_infeasible(mip.status)
         chosen = start  # the incumbent handed to HiGHS, when it stopped without a point
         if mip.has_values:
@@ -127,11 +128,11 @@ def run_map_loop(
         if (upper - lower) <= gap * abs(upper):
             break
     if best is None:
-        raise SolveStopped(stopped or "Time limit reached")
+        raise SolveStopped(stopped or "time limit")
     notes["lower_bound_J"] = lower
     notes["bound_gap"] = (best.solution.objective - lower) / max(abs(best.solution.objective), 1)
     if stopped:
-        notes["stopped"] = STOP_WORDS[stopped]
+        notes["stopped"] = stopped
         upper = best.solution.objective
         notes["stopped_gap"] = (
             (upper - bound) / max(abs(upper), 1.0) if np.isfinite(bound) else None

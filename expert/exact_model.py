@@ -17,14 +17,15 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import highspy
 import numpy as np
 
-from expert.exact_cells import MergedCells
+from expert.cells import CellBoxes
 from expert.exact_time import Cut, IntervalShape
-from expert.model import INF, MilpModel
+from expert.milp.highs import EARLY_STOP, NUMERICAL_TROUBLE, configure, has_point, run, status_word
+from expert.milp.model import INF, MilpModel
 
 KN = 1e3
 """Model force unit [N]."""
@@ -32,9 +33,12 @@ KN = 1e3
 MJ = 1e6
 """Model energy unit [J]."""
 
-STOP_WORDS = {"Time limit reached": "time limit", "Interrupted by user": "interrupted"}
-"""HiGHS statuses that end a solve early, and the plan status each gives (the words of
-:func:`expert.solver.run_highs`)."""
+FEASIBILITY_TOL = 1e-9
+"""Primal and dual feasibility tolerance of the exact model (tight: cuts are added to the live
+model and the referee checks the arrival to 0.05 s)."""
+
+RETRY_FEASIBILITY_TOL = 1e-7
+"""Feasibility tolerance (HiGHS's default) of the last retry after numerical trouble."""
 
 MILP_RESERVE = 0.4
 """Share of a time limit kept back from every MILP (at most :data:`MILP_RESERVE_CAP`), so that
@@ -51,8 +55,8 @@ class TimeBudget:
     ``--solver-time-limit`` / ``time_limit=`` bounds the **whole** exact solve (all cut rounds,
     MILPs, map refinements and linearisation steps), not each HiGHS call: every run gets the
     time that is left (:meth:`ExactLP.solve`), and once it is spent no further run starts. The
-    first run that HiGHS stops early is recorded in :attr:`stopped` (a key of
-    :data:`STOP_WORDS`).
+    first run that HiGHS stops early is recorded in :attr:`stopped` (a status word of
+    :data:`~expert.milp.highs.EARLY_STOP`).
 
     Args:
         limit: Total limit [s], or ``None`` for none.
@@ -70,7 +74,7 @@ class TimeBudget:
     def remaining(self, reserve: float = 0.0) -> float:
         """Seconds left, less ``reserve`` seconds (``inf`` without a limit; 0 after an
         interrupt)."""
-        if self.stopped == "Interrupted by user":
+        if self.stopped == "interrupted":
             return 0.0
         if self.limit is None:
             return math.inf
@@ -82,19 +86,21 @@ class TimeBudget:
         return 0.0 if self.limit is None else min(MILP_RESERVE * self.limit, MILP_RESERVE_CAP)
 
     def record(self, status: str) -> None:
-        """Note a HiGHS status; the first early stop (:data:`STOP_WORDS`) is kept."""
-        if status in STOP_WORDS and self.stopped is None:
+        """Note a status word; the first early stop (:data:`~expert.milp.highs.EARLY_STOP`) is
+        kept."""
+        if status in EARLY_STOP and self.stopped is None:
             self.stopped = status
 
     @property
     def word(self) -> str | None:
         """Plan status of the early stop (``"time limit"``, ``"interrupted"``), or ``None``."""
-        return None if self.stopped is None else STOP_WORDS[self.stopped]
+        return self.stopped
 
 
-@dataclass
+@dataclass(frozen=True, eq=False)
 class ExactData:
-    """Per-interval data of one exact model (all SI).
+    """Per-interval data of one exact model (all SI); frozen: derive a changed copy with
+    :func:`dataclasses.replace` (``shapes`` is recomputed).
 
     Attributes:
         lengths: Interval lengths ``Δs_i`` [m].
@@ -138,14 +144,15 @@ class ExactData:
     time_offset: np.ndarray | None = None
     traction_power: float | None = None
     regen_power: float | None = None
-    shapes: list[IntervalShape] = field(init=False)
+    shapes: tuple[IntervalShape, ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        self.shapes = [
+        shapes = tuple(
             IntervalShape(float(L), float(e)) for L, e in zip(self.lengths, self.eta, strict=True)
-        ]
+        )
+        object.__setattr__(self, "shapes", shapes)
         if self.time_offset is None:
-            self.time_offset = np.zeros(len(self.lengths))
+            object.__setattr__(self, "time_offset", np.zeros(len(self.lengths)))
 
     @property
     def n(self) -> int:
@@ -225,8 +232,9 @@ def add_force_split(model: MilpModel, data: ExactData) -> None:
     model.add_objective(ur, -ds * data.regen_factor * KN / MJ)
 
 
-def add_efficiency_cells(model: MilpModel, data: ExactData, boxes: MergedCells) -> None:
-    """Map cells: one binary per interval and box of equal efficiency (:mod:`expert.exact_cells`).
+def add_efficiency_cells(model: MilpModel, data: ExactData, boxes: CellBoxes) -> None:
+    """Map cells: one binary per interval and box of equal efficiency
+    (:func:`expert.cells.cell_boxes`).
 
     ``Σ_k z_ik = 1``; electric force ``u^e_i = Σ_k f_ik`` with ``f_lo_k z_ik ≤ f_ik ≤ f_hi_k
     z_ik`` (torque rows; inner upper edges less a margin, as cells are half-open); ``u_i =
@@ -304,7 +312,7 @@ class ExactSolution:
     """One solve of the model (SI units).
 
     Attributes:
-        status: HiGHS model status string.
+        status: Status word of the run (:func:`expert.milp.highs.status_word`).
         E: Node energies [J/kg].
         u: Forces [N].
         t: Interval time variables [s] (the cut model's lower bound on the exact time).
@@ -341,7 +349,7 @@ class ExactLP:
     def __init__(
         self,
         data: ExactData,
-        cells: MergedCells | None = None,
+        cells: CellBoxes | None = None,
         *,
         threads: int | None = None,
         time_limit: float | None = None,
@@ -366,17 +374,15 @@ class ExactLP:
         self.var = model.variables
         self.rows = model.row_blocks
         self.h: highspy.Highs = model.to_highs()
-        h = self.h
-        if threads is not None:
-            h.setOptionValue("threads", int(threads))
-        h.setOptionValue("mip_rel_gap", float(mip_rel_gap))
-        h.setOptionValue("primal_feasibility_tolerance", 1e-9)
-        h.setOptionValue("dual_feasibility_tolerance", 1e-9)
-        if cells is not None:
-            # The loop always hands HiGHS a feasible incumbent (expert.exact_mip); its sub-MIP
-            # heuristics (RINS/RENS) and restarts then cost more time than they save.
-            for option in ("mip_heuristic_run_rins", "mip_heuristic_run_rens", "mip_allow_restart"):
-                h.setOptionValue(option, False)
+        # With cells the loop always hands HiGHS a feasible incumbent (expert.exact_mip); its
+        # sub-MIP heuristics (RINS/RENS) and restarts then cost more time than they save.
+        configure(
+            self.h,
+            threads=threads,
+            mip_rel_gap=mip_rel_gap,
+            feasibility_tolerance=FEASIBILITY_TOL,
+            tuning=cells is not None,
+        )
         self.energy_cost = np.asarray(model.cost, dtype=float)
         self.cuts: list[Cut] = []
         self._power_rows: dict[tuple[str, int, int], int] = {}
@@ -469,14 +475,14 @@ class ExactLP:
 
     def set_deadline(self, trip_time: float) -> None:
         """Change ``T_max`` (right-hand side of the deadline row)."""
-        self.data.trip_time = trip_time
+        self.data = replace(self.data, trip_time=trip_time)
         assert self.data.time_offset is not None, "ExactData.__post_init__ fills time_offset"
         rhs = trip_time - float(np.sum(self.data.time_offset))
         self.h.changeRowBounds(self.rows["deadline"].start, -INF, rhs)
 
     def set_time_offset(self, offset: np.ndarray) -> None:
         """Change the per-interval time offsets δt (general vehicles)."""
-        self.data.time_offset = np.asarray(offset, dtype=float)
+        self.data = replace(self.data, time_offset=np.asarray(offset, dtype=float))
         self.set_deadline(self.data.trip_time)
 
     def update_surrogate(self, data: ExactData) -> None:
@@ -484,8 +490,7 @@ class ExactLP:
         only right-hand sides change, and the next solve is warm."""
         if not np.array_equal(np.asarray(data.eta), np.asarray(self.data.eta)):
             raise ValueError("update_surrogate needs the same η per interval (cuts depend on it)")
-        data.e_start = self.data.e_start
-        self.data = data
+        self.data = replace(data, e_start=self.data.e_start)
         rows = self.rows["force_recursion"].rows.astype(np.int32)
         rhs = np.asarray(data.c0, dtype=float) / KN
         # highspy's stubs omit Highs.changeRowsBounds, which the extension defines
@@ -495,7 +500,7 @@ class ExactLP:
     def set_start(self, e_start: float) -> None:
         """Fix ``E_0``."""
         j = int(self.var["E"][0])
-        self.data.e_start = e_start
+        self.data = replace(self.data, e_start=e_start)
         self.h.changeColBounds(j, e_start, e_start)
 
     def set_previous_force(self, u_prev: float | None) -> None:
@@ -565,29 +570,26 @@ class ExactLP:
 
         HiGHS gets the budget's remaining time less ``reserve`` seconds (the map loop passes
         :attr:`TimeBudget.milp_reserve` for its MILPs); when none is left, HiGHS is not run and
-        the status is ``"Time limit reached"`` without a point. A run that HiGHS stops early
+        the status is ``"time limit"`` without a point. A run that HiGHS stops early
         (time limit, interrupt) returns its feasible point if it has one and is recorded in the
         budget.
         """
         h = self.h
         if self.budget.remaining(reserve) <= 0.0:
-            self.budget.record("Time limit reached")
-            return self._no_point("Time limit reached")
+            self.budget.record("time limit")
+            return self._no_point("time limit")
         status = self._run(reserve)
-        if status == "Not Set":  # HiGHS's global scheduler runs another thread count
+        if status == "not set":  # HiGHS's global scheduler runs another thread count
             status = self._run(reserve)
-        if status in ("Unknown", "Solve error"):  # numerical trouble: cold restart, then
-            h.clearSolver()  # HiGHS's default tolerances
+        if status in NUMERICAL_TROUBLE:  # cold restart, then looser tolerances
+            h.clearSolver()
             status = self._run(reserve)
-            if status in ("Unknown", "Solve error"):
-                h.setOptionValue("primal_feasibility_tolerance", 1e-7)
-                h.setOptionValue("dual_feasibility_tolerance", 1e-7)
+            if status in NUMERICAL_TROUBLE:
+                configure(h, feasibility_tolerance=RETRY_FEASIBILITY_TOL)
                 h.clearSolver()
                 status = self._run(reserve)
         self.budget.record(status)
-        if status != "Optimal" and not (
-            status in STOP_WORDS and h.getInfo().primal_solution_status == 2
-        ):
+        if status != "optimal" and not (status in EARLY_STOP and has_point(h)):
             return self._no_point(status)
         x = np.asarray(h.getSolution().col_value)
         info = h.getInfo()
@@ -601,7 +603,7 @@ class ExactLP:
             k = x[self.var["cell"]].argmax(axis=1)
             cells = [(int(self.cells.row[j]), int(self.cells.col_first[j])) for j in k]
         gap = float(info.mip_gap) if "cell" in self.var else 0.0
-        bound = objective if status == "Optimal" else math.nan
+        bound = objective if status == "optimal" else math.nan
         if self._integral and math.isfinite(info.mip_dual_bound):
             # HiGHS's objective and bound share its offset: their difference is in MJ
             bound = objective - (info.objective_function_value - info.mip_dual_bound) * MJ
@@ -614,17 +616,13 @@ class ExactLP:
         return ExactSolution(status, E, u, t, objective, comfort, cells, gap, battery, bound)
 
     def _run(self, reserve: float) -> str:
-        """One HiGHS run with the remaining budget as its time limit; the model status."""
+        """One HiGHS run with the remaining budget as its time limit; its status word."""
         h = self.h
         left = self.budget.remaining(reserve)
         # HiGHS compares its time_limit with the run time summed over all runs of this object
         limit = h.getRunTime() + max(left, 1e-3) if math.isfinite(left) else math.inf
-        h.setOptionValue("time_limit", limit)
-        # one global HiGHS scheduler per process: reset it so that a run after other solves
-        # with another thread count (expert.solve, other code) is never refused (~10 µs)
-        h.resetGlobalScheduler(True)
-        h.run()
-        return h.modelStatusToString(h.getModelStatus())
+        configure(h, time_limit=limit)
+        return status_word(run(h))
 
     @staticmethod
     def _no_point(status: str) -> ExactSolution:

@@ -30,21 +30,25 @@ from typing import Any
 
 import numpy as np
 
+from expert.errors import InfeasiblePlanError, NoSolutionError, SolveStopped
 from expert.exact import (
-    EXACT_OPTION_NAMES,
     MIN_MEAN_SPEED,
     ExactResult,
+    exact_data,
     is_closed_form,
     slowest_trip_error,
     solve_thesis_type,
 )
-from expert.exact_cuts import ARRIVAL_TOL, InfeasibleError, SolveStopped
+from expert.exact_cuts import ARRIVAL_TOL
+from expert.exact_general import solve_general, solve_general_refined
 from expert.exact_model import ExactLP
-from expert.registry import BuiltModel, Decoded, register_formulation
+from expert.plan import Plan, assemble_plan
+from expert.problem import Problem, SolverOptions
+from expert.spec import BuiltModel, Decoded
 from limetime_env._validate import json_ready
 
 
-def _solver_kwargs(solver: Any) -> dict[str, Any]:
+def _solver_kwargs(solver: SolverOptions) -> dict[str, Any]:
     return {
         "threads": solver.threads,
         "time_limit": solver.time_limit,
@@ -52,15 +56,16 @@ def _solver_kwargs(solver: Any) -> dict[str, Any]:
     }
 
 
-def solve_exact_problem(problem: Any, solver: Any) -> Any:
+def solve_exact_problem(problem: Problem, solver: SolverOptions) -> Plan:
     """The registry's solve hook: ``(Problem, SolverOptions) → Plan``."""
-    from expert.errors import InfeasiblePlanError, NoSolutionError
-    from expert.exact_general import solve_general, solve_general_refined
-
     extra = dict(problem.extra)
     tol = float(extra.get("arrival_tol", ARRIVAL_TOL))
     length = extra.get("max_interval_length")
-    common = {"comfort": problem.comfort, "deadline": problem.deadline, "arrival_tol": tol}
+    common: dict[str, Any] = {
+        "comfort": problem.comfort,
+        "deadline": problem.deadline,
+        "arrival_tol": tol,
+    }
     kw = _solver_kwargs(solver)
     t0 = time.perf_counter()
     too_slow = slowest_trip_error(problem.route)
@@ -89,18 +94,17 @@ def solve_exact_problem(problem: Any, solver: Any) -> Any:
                 )
             else:
                 res = solve_general_refined(problem.route, problem.vehicle, **common, **kw)
-    except InfeasibleError as err:
-        raise InfeasiblePlanError(str(err)) from None
     except SolveStopped as stop:
         raise NoSolutionError(_no_plan_message(problem, solver, stop)) from None
     return to_plan(res, problem, solver, time.perf_counter() - t0)
 
 
-def _no_plan_message(problem: Any, solver: Any, stop: SolveStopped) -> str:
+def _no_plan_message(problem: Problem, solver: SolverOptions, stop: SolveStopped) -> str:
     where = f"formulation 'exact' found no feasible plan for route {problem.route.name!r}"
-    if stop.status == "Interrupted by user":
+    if stop.status == "interrupted":
         return f"{where}: the solve was interrupted before the first plan"
     limit = solver.time_limit
+    assert limit is not None, "only a time limit stops a solve without an interrupt"
     return (
         f"{where} within the time limit {limit:g} s (time_limit, --solver-time-limit on the "
         f"command line); it bounds the whole solve: give at least {max(10 * limit, 1.0):g} s, "
@@ -108,10 +112,8 @@ def _no_plan_message(problem: Any, solver: Any, stop: SolveStopped) -> str:
     )
 
 
-def to_plan(res: ExactResult, problem: Any, solver: Any, seconds: float) -> Any:
+def to_plan(res: ExactResult, problem: Problem, solver: SolverOptions, seconds: float) -> Plan:
     """The :class:`~expert.plan.Plan` of an exact result (module docstring for the fields)."""
-    from expert.plan import Plan
-
     route, veh = res.route, problem.vehicle
     traj = res.trajectory
     u = np.asarray(res.solution.u, dtype=float)
@@ -130,7 +132,7 @@ def to_plan(res: ExactResult, problem: Any, solver: Any, seconds: float) -> Any:
         eff = np.where(u >= 0, veh.traction_efficiency, veh.regen_efficiency)
     model_batt = np.asarray(res.solution.battery, dtype=float)
     late = traj.arrival_time - route.trip_time
-    status = "optimal" if res.solution.status == "Optimal" else res.solution.status.lower()
+    status = res.solution.status
     gap: float | None = 0.0
     if cell is not None:  # the certificate: MILP bound (cut model) against the plan
         gap = max(float(res.solution.mip_gap), float(res.notes.get("bound_gap", 0.0)))
@@ -163,21 +165,16 @@ def to_plan(res: ExactResult, problem: Any, solver: Any, seconds: float) -> Any:
         "energy_discrepancy": res.discrepancy,
         **{k: v for k, v in res.notes.items() if k != "energy_discrepancy"},
     }
-    return Plan(
+    return assemble_plan(
+        problem,
+        solver,
         formulation="exact",
         route=route,
-        vehicle=veh,
-        efficiency_map=problem.efficiency_map,
-        pwa=problem.pwa,
-        deadline=problem.deadline,
-        comfort_weight=problem.comfort,
         forces=u,
         E=E,
         time=np.asarray(traj.t, dtype=float),
-        pwa_speed=speed,
+        speed=speed,
         region=np.zeros(route.n + 1, dtype=int),
-        torque=u * veh.torque_per_force,
-        rpm=0.5 * (speed[:-1] + speed[1:]) * veh.rpm_per_speed,
         cell=cell,
         efficiency=eff,
         wheel_energy=wheel,
@@ -187,24 +184,19 @@ def to_plan(res: ExactResult, problem: Any, solver: Any, seconds: float) -> Any:
         objective_J=res.energy + res.solution.comfort,
         energy_kind="battery",
         status=status,
-        optimal=status == "optimal",
         mip_gap=gap,
         solve_time_s=seconds,
         build_time_s=0.0,
-        n_variables=res.model_size[0],
-        n_binaries=res.model_size[1],
-        n_constraints=res.model_size[2],
-        solver_options=solver.to_dict(),
+        size=res.model_size,
         notes=tuple(notes),
         extra=json_ready(extra),
     )
 
 
-def build_exact(problem: Any) -> BuiltModel:
+def build_exact(problem: Problem) -> BuiltModel:
     """The exact model before any cut (for inspection, e.g. ``writeModel``); solving goes
     through :func:`solve_exact_problem`, which adds the cuts in a loop."""
-    from expert.exact import exact_data
-
+    assert problem.comfort is not None, "Problem.__post_init__ resolves comfort to a float"
     data = exact_data(
         problem.route, problem.vehicle, comfort=problem.comfort, deadline=problem.deadline
     )
@@ -218,13 +210,3 @@ def build_exact(problem: Any) -> BuiltModel:
         )
 
     return BuiltModel(model=lp.model, decode=decode, energy="battery")
-
-
-register_formulation(
-    "exact",
-    build_exact,
-    description="exact interval times by tangent cuts, checked by the simulator",
-    options=EXACT_OPTION_NAMES,
-    solve=solve_exact_problem,
-    replace=True,
-)

@@ -21,9 +21,9 @@ import numpy as np
 from expert import blocks
 from expert import efficiency_blocks as eff
 from expert.cells import CellTable, MergedCells, cell_table, merge_cells
-from expert.model import MilpModel
+from expert.milp.model import MilpModel
 from expert.problem import Problem
-from expert.registry import BuiltModel, Decoded, register_formulation
+from expert.spec import BuiltModel, Decoded
 
 
 def _core(problem: Problem, name: str, compact: bool) -> tuple[MilpModel, blocks.PwaRegions]:
@@ -152,22 +152,3 @@ def build_limetime(problem: Problem) -> BuiltModel:
         energy="battery",
         cells=cells,
     )
-
-
-register_formulation(
-    "literature",
-    build_literature,
-    description="mixed logical dynamical model of Wang et al. (thesis §2.1), wheel energy",
-)
-register_formulation(
-    "limetime-literal",
-    build_limetime_literal,
-    needs_map=True,
-    description="LiMETIME as written in thesis §2.2 (+ one cell per segment), battery energy",
-)
-register_formulation(
-    "limetime",
-    build_limetime,
-    needs_map=True,
-    description="compact LiMETIME: one binary per map cell, same optimum as the literal form",
-)

@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from expert.problem import Problem, SolverOptions
 from expert.pwa import PwaTables
 from limetime_env import EfficiencyMap, Route, Vehicle
 from limetime_env import _validate as check
@@ -316,6 +317,89 @@ class Plan:
     def load(cls, path: str | Path) -> Plan:
         """Read a plan JSON file."""
         return cls.from_dict(check.load_json(path), source=str(path))
+
+
+def motor_point(
+    forces: np.ndarray, speed: np.ndarray, vehicle: Vehicle
+) -> tuple[np.ndarray, np.ndarray]:
+    """Motor torque [N·m] per interval and motor speed [rpm] at the interval's mean node
+    speed (SPEC §4), from the forces [N] (N,) and node speeds [m/s] (N+1,)."""
+    torque = forces * vehicle.torque_per_force
+    rpm = 0.5 * (speed[:-1] + speed[1:]) * vehicle.rpm_per_speed
+    return torque, rpm
+
+
+def assemble_plan(
+    problem: Problem,
+    solver: SolverOptions,
+    *,
+    formulation: str,
+    route: Route,
+    forces: np.ndarray,
+    E: np.ndarray,
+    time: np.ndarray,
+    speed: np.ndarray,
+    region: np.ndarray,
+    cell: np.ndarray | None,
+    efficiency: np.ndarray,
+    wheel_energy: np.ndarray,
+    battery_energy: np.ndarray,
+    energy_J: float,
+    comfort_J: float,
+    objective_J: float,
+    energy_kind: str,
+    status: str,
+    mip_gap: float | None,
+    solve_time_s: float,
+    build_time_s: float,
+    size: tuple[int, int, int],
+    notes: tuple[str, ...] = (),
+    extra: dict[str, Any] | None = None,
+) -> Plan:
+    """The one assembly of a :class:`Plan` from a solved profile, for every formulation.
+
+    The problem gives the vehicle, map, PWA tables, deadline and comfort weight; torque and RPM
+    come from :func:`motor_point`; ``optimal`` is ``status == "optimal"``. ``speed`` is the
+    speed the model times with at the nodes (the PWA speed, or the exact ``√(2E)``); ``size``
+    is ``(variables, binaries, constraints)`` of the model.
+    """
+    assert problem.comfort is not None, "Problem.__post_init__ resolves comfort to a float"
+    torque, rpm = motor_point(forces, speed, problem.vehicle)
+    return Plan(
+        formulation=formulation,
+        route=route,
+        vehicle=problem.vehicle,
+        efficiency_map=problem.efficiency_map,
+        pwa=problem.pwa,
+        deadline=problem.deadline,
+        comfort_weight=problem.comfort,
+        forces=forces,
+        E=E,
+        time=time,
+        pwa_speed=speed,
+        region=region,
+        torque=torque,
+        rpm=rpm,
+        cell=cell,
+        efficiency=efficiency,
+        wheel_energy=wheel_energy,
+        battery_energy=battery_energy,
+        energy_J=energy_J,
+        comfort_J=comfort_J,
+        objective_J=objective_J,
+        energy_kind=energy_kind,
+        status=status,
+        optimal=status == "optimal",
+        mip_gap=mip_gap,
+        solve_time_s=solve_time_s,
+        build_time_s=build_time_s,
+        n_variables=size[0],
+        n_binaries=size[1],
+        n_constraints=size[2],
+        solver_options=solver.to_dict(),
+        notes=notes,
+        extra={} if extra is None else extra,
+    )
 
 
 def _vehicle_dict(v: Vehicle) -> dict[str, Any]:

@@ -35,6 +35,7 @@ import numpy as np
 
 from expert.exact import build_lp, exact_data, is_closed_form
 from expert.exact_cuts import ARRIVAL_TOL, run_cut_loop, violated_cuts
+from expert.exact_general import solve_general, tangent_refs
 from expert.exact_mip import run_map_loop
 from expert.exact_model import ExactData, ExactLP, ExactSolution
 from expert.exact_time import Cut
@@ -122,8 +123,6 @@ class ExpertPolicy:
         if self.general:
             # General vehicles: the converged surrogate of the open-loop plan (exact along it;
             # off the plan its force and time corrections are first-order accurate).
-            from expert.exact_general import _tangent_refs, solve_general
-
             plan = solve_general(
                 rt,
                 self.vehicle,
@@ -135,7 +134,7 @@ class ExpertPolicy:
             assert plan.data is not None
             self.full = plan.data
             self.open_loop = plan
-            self._power_ref = _tangent_refs(
+            self._power_ref = tangent_refs(
                 plan.data, plan.solution.E, plan.solution.u, self.vehicle
             )
         self._pool: list[Cut] = []  # shared cuts, global interval index, valid for all E >= 0
@@ -293,8 +292,8 @@ class ExpertPolicy:
             for _ in range(200):
                 rounds += 1
                 sol = lp.solve()
-                if sol.status != "Optimal":
-                    raise ValueError(f"minimum-time re-solve: HiGHS status {sol.status!r}")
+                if sol.status != "optimal":
+                    raise ValueError(f"minimum-time re-solve: status {sol.status!r}")
                 new = violated_cuts(lp.data, sol, tol=1e-4)
                 if not new:
                     break
@@ -302,7 +301,7 @@ class ExpertPolicy:
             return _Loop(sol), rounds
 
         def fail(status: str) -> Exception:
-            return ValueError(f"re-solve: HiGHS status {status!r}")
+            return ValueError(f"re-solve: status {status!r}")
 
         if lp.cells is not None:
             loop, _ = run_map_loop(

@@ -1,97 +1,69 @@
 """The registry of MILP formulations: ``FORMULATIONS`` and :func:`register_formulation`.
 
-:func:`expert.solve` and the ``limetime solve --formulation`` choices read this one dict, so a
-new formulation (say ``exact`` in ``expert/exact.py``) is added by calling
-:func:`register_formulation` at import time of its module — no dispatch code changes::
+:func:`expert.solve` and the ``limetime solve --formulation`` choices read this one dict. The
+built-in formulations are listed explicitly in :data:`BUILTIN` (the thesis's three models of
+:mod:`expert.formulations` and ``exact`` of :mod:`expert.exact_plan`); nothing registers itself
+by being imported. Another formulation is added with :func:`register_formulation`::
 
     from expert.registry import BuiltModel, register_formulation
 
-    def build_exact(problem: Problem) -> BuiltModel: ...
+    def build_mine(problem: Problem) -> BuiltModel: ...
 
-    register_formulation("exact", build_exact, description="exact-time cut loop",
+    register_formulation("mine", build_mine, description="my model",
                          solve=my_cut_loop)        # optional: own solve loop returning a Plan
 
 A builder turns a :class:`~expert.problem.Problem` into a :class:`BuiltModel` (the MILP and a
-``decode`` of its solution into a :class:`Decoded` profile) and never solves. :mod:`expert`
-imports ``expert.exact`` automatically when that module exists.
+``decode`` of its solution into a :class:`Decoded` profile) and never solves.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
+from expert import exact_plan, formulations
+from expert.exact import EXACT_OPTION_NAMES
+from expert.spec import BuiltModel, Decoded, Formulation
 
-from expert.cells import CellTable
-from expert.model import MilpModel
+__all__ = [
+    "BUILTIN",
+    "FORMULATIONS",
+    "BuiltModel",
+    "Decoded",
+    "Formulation",
+    "get_formulation",
+    "register_formulation",
+]
 
+BUILTIN: tuple[Formulation, ...] = (
+    Formulation(
+        "literature",
+        formulations.build_literature,
+        description="mixed logical dynamical model of Wang et al. (thesis §2.1), wheel energy",
+    ),
+    Formulation(
+        "limetime-literal",
+        formulations.build_limetime_literal,
+        needs_map=True,
+        description="LiMETIME as written in thesis §2.2 (+ one cell per segment), battery energy",
+    ),
+    Formulation(
+        "limetime",
+        formulations.build_limetime,
+        needs_map=True,
+        description="compact LiMETIME: one binary per map cell, same optimum as the literal form",
+    ),
+    Formulation(
+        "exact",
+        exact_plan.build_exact,
+        description="exact interval times by tangent cuts, checked by the simulator",
+        options=EXACT_OPTION_NAMES,
+        solve=exact_plan.solve_exact_problem,
+    ),
+)
+"""The built-in formulations, in the order of ``--help``."""
 
-@dataclass(frozen=True)
-class Decoded:
-    """A solved profile, read from the MILP solution.
-
-    Attributes:
-        u: Force per interval [N], (N,).
-        E: Kinetic energy per unit mass at the nodes [J/kg], (N+1,).
-        t: Model time at the nodes [s], (N+1,).
-        region: PWA region chosen at each node, (N+1,).
-        cell: ``(row, col)`` of the :class:`~expert.cells.CellTable` per interval, (N, 2), or
-            ``None`` where the formulation chooses no cell.
-    """
-
-    u: np.ndarray
-    E: np.ndarray
-    t: np.ndarray
-    region: np.ndarray
-    cell: np.ndarray | None = None
-
-
-@dataclass(frozen=True)
-class BuiltModel:
-    """A built (unsolved) formulation.
-
-    Attributes:
-        model: The MILP.
-        decode: Solution vector → :class:`Decoded`.
-        energy: Which energy the objective counts: ``"wheel"`` (literature) or ``"battery"``.
-        cells: The cell table used (``None`` without a map).
-    """
-
-    model: MilpModel
-    decode: Callable[[np.ndarray], Decoded]
-    energy: str = "wheel"
-    cells: CellTable | None = None
-
-
-@dataclass(frozen=True)
-class Formulation:
-    """A registered formulation.
-
-    Attributes:
-        name: The name used by ``solve(formulation=...)`` and the CLI.
-        build: ``Problem → BuiltModel``.
-        needs_map: Whether an efficiency map is required.
-        description: One line for ``--help`` and reports.
-        options: Extra keyword options this formulation accepts in :func:`expert.solve`.
-        solve: Optional own solve procedure ``(Problem, SolverOptions) → Plan`` (e.g. a cut
-            loop); ``None`` builds once and solves once.
-        time_bounds: Optional ``(Problem, SolverOptions) → (t_min, t_max)`` of the running time
-            under this formulation's time model, for infeasibility messages; ``None`` uses the
-            literature model (same PWA time).
-    """
-
-    name: str
-    build: Callable[[Any], BuiltModel]
-    needs_map: bool = False
-    description: str = ""
-    options: tuple[str, ...] = ()
-    solve: Callable[..., Any] | None = None
-    time_bounds: Callable[..., tuple[float, float]] | None = None
-
-
-FORMULATIONS: dict[str, Formulation] = {}
+FORMULATIONS: dict[str, Formulation] = {spec.name: spec for spec in BUILTIN}
 """Every registered formulation by name."""
 
 

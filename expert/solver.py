@@ -27,27 +27,21 @@ import numpy as np
 
 from expert.cells import cell_table
 from expert.errors import InfeasiblePlanError, NoSolutionError
-from expert.model import MilpModel
-from expert.plan import Plan
+from expert.formulations import build_weighted_literature
+from expert.milp import highs
+from expert.milp.highs import configure, iis_names
+from expert.milp.model import MilpModel
+from expert.plan import Plan, motor_point
+from expert.plan import assemble_plan as assemble
 from expert.problem import OPTIMALITY_GAP, Problem, SolverOptions, make_problem
 from expert.registry import BuiltModel, Formulation, get_formulation
 from limetime_env import EfficiencyMap, Route, Vehicle
-
-HIGHS_TUNING: dict[str, Any] = {
-    "mip_heuristic_run_rins": False,
-    "mip_heuristic_run_rens": False,
-    "mip_allow_restart": False,
-}
-"""HiGHS settings applied to every solve. On these small models the RINS/RENS sub-MIPs and
-root restarts took most of the run time (literature route 2: 1.3 s → 0.2 s) without helping."""
 
 TIME_TOL = 1e-6
 """Relative tolerance when comparing a deadline with the minimum/maximum running time."""
 
 STANDSTILL_E = 1e-9
 """Kinetic energy per unit mass [J/kg] at or below which a node counts as standing still."""
-
-_MS = highspy.HighsModelStatus
 
 
 @dataclass
@@ -85,7 +79,8 @@ def run_highs(
     start: np.ndarray | None = None,
     fix: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> HighsRun:
-    """Hand ``model`` to HiGHS with ``solver``'s options and :data:`HIGHS_TUNING`, run once.
+    """Hand ``model`` to HiGHS with ``solver``'s options and
+    :data:`~expert.milp.highs.HIGHS_TUNING`, run once (:func:`expert.milp.highs.run`).
 
     Args:
         model: The built model.
@@ -99,58 +94,26 @@ def run_highs(
         h.changeColsBounds(cols.size, cols, vals, vals)
     if start is not None:
         h.setSolution(start.size, np.arange(start.size, dtype=np.int32), np.asarray(start, float))
-    for key, value in HIGHS_TUNING.items():
-        h.setOptionValue(key, value)
-    h.setOptionValue("mip_rel_gap", float(solver.mip_rel_gap))
-    if solver.time_limit is not None:
-        h.setOptionValue("time_limit", float(solver.time_limit))
-    if solver.threads is not None:
-        h.setOptionValue("threads", int(solver.threads))
-    if solver.random_seed is not None:
-        h.setOptionValue("random_seed", int(solver.random_seed))
-    if solver.log_file:
-        Path(solver.log_file).parent.mkdir(parents=True, exist_ok=True)
-        h.setOptionValue("log_file", str(solver.log_file))
-        h.setOptionValue("output_flag", True)
-        h.setOptionValue("log_to_console", bool(solver.output_flag))
-    else:
-        h.setOptionValue("output_flag", bool(solver.output_flag))
-    # HiGHS keeps one global thread scheduler per process and refuses a run whose ``threads``
-    # differs from the one it was started with; reset it around every run so that solves with
-    # different thread counts (ours, or other code in the process) never interfere (~10 µs).
-    highspy.Highs.resetGlobalScheduler(True)
-    try:
-        h.run()
-    finally:
-        highspy.Highs.resetGlobalScheduler(True)
-    ms = h.getModelStatus()
+    configure(
+        h,
+        tuning=True,
+        mip_rel_gap=solver.mip_rel_gap,
+        time_limit=solver.time_limit,
+        threads=solver.threads,
+        random_seed=solver.random_seed,
+        log_file=solver.log_file,
+        output_flag=solver.output_flag,
+    )
+    ms = highs.run(h)
     info = h.getInfo()
-    has_x = info.primal_solution_status == 2  # kSolutionStatusFeasible
+    has_x = highs.has_point(h)
     gap: float | None = float(info.mip_gap) if model.n_binaries else 0.0
     if gap is not None and not math.isfinite(gap):
         gap = None
-    status = _status(ms, gap, solver)
+    status = highs.mip_status_word(ms, gap, OPTIMALITY_GAP)
     x = np.array(h.getSolution().col_value) if has_x else None
     obj = float(info.objective_function_value) if has_x else math.nan
     return HighsRun(status, h.modelStatusToString(ms), x, obj, gap, float(h.getRunTime()), h)
-
-
-def _status(ms: highspy.HighsModelStatus, gap: float | None, solver: SolverOptions) -> str:
-    if ms == _MS.kOptimal:
-        proven = gap is not None and gap <= OPTIMALITY_GAP * (1 + 1e-9)
-        return "optimal" if proven else "gap limit"
-    names = {
-        _MS.kTimeLimit: "time limit",
-        _MS.kInfeasible: "infeasible",
-        _MS.kUnboundedOrInfeasible: "infeasible or unbounded",
-        _MS.kUnbounded: "unbounded",
-        _MS.kInterrupt: "interrupted",
-        _MS.kSolutionLimit: "solution limit",
-        _MS.kIterationLimit: "iteration limit",
-        _MS.kObjectiveBound: "objective bound",
-        _MS.kObjectiveTarget: "objective target",
-    }
-    return names.get(ms, str(ms).rsplit(".", 1)[-1].lower())
 
 
 # ---------------------------------------------------------------------------- entry point
@@ -300,8 +263,6 @@ def warm_start(problem: Problem, built: BuiltModel, solver: SolverOptions) -> np
     """
     if built.energy != "battery" or problem.objective != "energy" or built.cells is None:
         return None
-    from expert.formulations import build_weighted_literature
-
     quick = SolverOptions(threads=solver.threads, time_limit=solver.time_limit, warm_start=False)
     u_col = built.model.variables["u"]
     lit = get_formulation("literature").build(problem)
@@ -341,15 +302,15 @@ def assemble_plan(
     solver: SolverOptions,
     notes: tuple[str, ...] = (),
 ) -> Plan:
-    """The :class:`Plan` of a solved model: decode, then price each interval (SPEC §4)."""
+    """The :class:`Plan` of a solved model: decode, price each interval (SPEC §4), then
+    :func:`expert.plan.assemble_plan`."""
     assert run.x is not None, "assemble_plan is called with a solved run"
     assert problem.comfort is not None, "Problem.__post_init__ resolves comfort to a float"
     d = built.decode(run.x)
     veh, route = problem.vehicle, problem.route
     E = np.maximum(d.E, 0.0)
     pwa_speed = problem.pwa.speed(E, d.region)
-    torque = d.u * veh.torque_per_force
-    rpm = 0.5 * (pwa_speed[:-1] + pwa_speed[1:]) * veh.rpm_per_speed
+    torque, rpm = motor_point(d.u, pwa_speed, veh)
     wheel = d.u * np.asarray(route.lengths)
     cell = None
     if problem.efficiency_map is not None:
@@ -375,21 +336,16 @@ def assemble_plan(
             "thesis §2.2 plus 'exactly one cell per segment' and an exact linearisation of "
             "u/eta; eq. 11 (rounding) omitted"
         )
-    return Plan(
+    return assemble(
+        problem,
+        solver,
         formulation=name,
         route=route,
-        vehicle=veh,
-        efficiency_map=problem.efficiency_map,
-        pwa=problem.pwa,
-        deadline=problem.deadline,
-        comfort_weight=problem.comfort,
         forces=d.u,
         E=E,
         time=d.t,
-        pwa_speed=pwa_speed,
+        speed=pwa_speed,
         region=d.region,
-        torque=torque,
-        rpm=rpm,
         cell=cell,
         efficiency=eff,
         wheel_energy=wheel,
@@ -399,14 +355,10 @@ def assemble_plan(
         objective_J=run.objective,
         energy_kind=built.energy,
         status=run.status,
-        optimal=run.status == "optimal",
         mip_gap=run.mip_gap,
         solve_time_s=run.run_time,
         build_time_s=build_s,
-        n_variables=built.model.n_cols,
-        n_binaries=built.model.n_binaries,
-        n_constraints=built.model.n_rows,
-        solver_options=solver.to_dict(),
+        size=(built.model.n_cols, built.model.n_binaries, built.model.n_rows),
         notes=tuple(model_notes),
     )
 
@@ -442,19 +394,6 @@ def time_bounds(problem: Problem, solver: SolverOptions) -> tuple[float, float |
     t_min = out[0]
     assert t_min is not None, "the minimum running time is always solved for"
     return t_min, out[1]
-
-
-def iis_names(h: highspy.Highs, model: MilpModel, limit: int = 12) -> tuple[str, ...]:
-    """Names of the rows and columns in HiGHS's irreducible infeasible subset (may be empty)."""
-    try:
-        status, iis = h.getIis()
-    except Exception:  # noqa: BLE001 - IIS support differs across HiGHS builds
-        return ()
-    if status != highspy.HighsStatus.kOk:
-        return ()
-    rows, cols = model.row_names, model.column_names
-    names = [rows[i] for i in iis.row_index_] + [f"bounds of {cols[j]}" for j in iis.col_index_]
-    return tuple(names[:limit])
 
 
 def diagnose_infeasible(

@@ -45,10 +45,10 @@ def test_budget_counts_down_and_keeps_the_first_stop() -> None:
     now[0] = 0.5
     assert budget.remaining() == pytest.approx(1.5)
     assert budget.remaining(reserve=budget.milp_reserve) == pytest.approx(0.7)
-    budget.record("Optimal")
+    budget.record("optimal")
     assert budget.stopped is None and budget.word is None
-    budget.record("Time limit reached")
-    budget.record("Interrupted by user")
+    budget.record("time limit")
+    budget.record("interrupted")
     assert budget.word == "time limit"
     assert TimeBudget(None).remaining() == math.inf
 

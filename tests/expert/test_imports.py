@@ -1,0 +1,147 @@
+"""The import graph of ``expert``: no cycles among its modules, no private names across them.
+
+An AST pass over every module of the package reads its top-level imports (including those under
+``if TYPE_CHECKING:``, but not imports inside functions, which run only when called).
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import expert
+
+ROOT = Path(expert.__file__).resolve().parent
+
+
+def _module_name(path: Path) -> str:
+    parts = path.relative_to(ROOT.parent).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _top_level(tree: ast.Module) -> list[ast.Import | ast.ImportFrom]:
+    out: list[ast.Import | ast.ImportFrom] = []
+    stack: list[ast.stmt] = list(tree.body)
+    while stack:
+        node = stack.pop()
+        if isinstance(node, ast.Import | ast.ImportFrom):
+            out.append(node)
+        elif isinstance(node, ast.If | ast.Try):
+            stack.extend(node.body + node.orelse)
+            for handler in getattr(node, "handlers", []):
+                stack.extend(handler.body)
+    return out
+
+
+def _resolve(module: str, is_package: bool, node: ast.ImportFrom) -> str:
+    if not node.level:
+        return node.module or ""
+    base = module.split(".") if is_package else module.split(".")[:-1]
+    base = base[: len(base) - (node.level - 1)]
+    return ".".join(base + ([node.module] if node.module else []))
+
+
+def _graph() -> tuple[dict[str, set[str]], list[str]]:
+    """``module -> expert modules it imports at top level``, and every private name imported
+    from another expert module (``"importer: module.name"``)."""
+    paths = {_module_name(p): p for p in ROOT.rglob("*.py")}
+    edges: dict[str, set[str]] = {m: set() for m in paths}
+    private: list[str] = []
+    for module, path in paths.items():
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        for node in _top_level(tree):
+            targets: list[tuple[str, str | None]]
+            if isinstance(node, ast.Import):
+                targets = [(a.name, None) for a in node.names]
+            else:
+                source = _resolve(module, path.name == "__init__.py", node)
+                targets = []
+                for alias in node.names:
+                    sub = f"{source}.{alias.name}"
+                    targets.append((sub, None) if sub in paths else (source, alias.name))
+            for target, name in targets:
+                if target in paths and target != module:
+                    edges[module].add(target)
+                    if name is not None and name.startswith("_"):
+                        private.append(f"{module}: {target}.{name}")
+        # private names across modules inside functions count too
+        top = _top_level(tree)
+        for inner in ast.walk(tree):
+            if isinstance(inner, ast.ImportFrom) and inner not in top:
+                source = _resolve(module, path.name == "__init__.py", inner)
+                if source in paths and source != module:
+                    private += [
+                        f"{module}: {source}.{a.name}"
+                        for a in inner.names
+                        if a.name.startswith("_")
+                    ]
+    return edges, private
+
+
+def _cycles(edges: dict[str, set[str]]) -> list[list[str]]:
+    """One cycle per strongly connected component with more than one module (Tarjan)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    found: list[list[str]] = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in sorted(edges[v]):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                component.append(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                found.append(sorted(component))
+
+    for v in sorted(edges):
+        if v not in index:
+            visit(v)
+    return found
+
+
+def _package_parents(edges: dict[str, set[str]]) -> dict[str, set[str]]:
+    """The graph without the edges from a package's ``__init__`` to its own submodules and from
+    a submodule to the ``__init__`` of a package it belongs to (``expert`` re-exports its API
+    from submodules; that is not a cycle of the code)."""
+    out = {}
+    for module, targets in edges.items():
+        out[module] = {
+            t for t in targets if not t.startswith(module + ".") and not module.startswith(t + ".")
+        }
+    return out
+
+
+def test_the_graph_sees_every_module_and_its_imports() -> None:
+    edges, _ = _graph()
+    assert "expert.milp.highs" in edges and "expert.exact" in edges
+    assert "expert.milp.model" in edges["expert.milp.highs"]
+    assert "expert.exact_model" in edges["expert.exact"]
+
+
+def test_the_cycle_finder_finds_a_cycle() -> None:
+    assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+    assert _cycles({"a": {"b"}, "b": set()}) == []
+
+
+def test_no_import_cycle_among_expert_modules() -> None:
+    edges, _ = _graph()
+    assert _cycles(_package_parents(edges)) == []
+
+
+def test_no_private_name_is_imported_across_expert_modules() -> None:
+    _, private = _graph()
+    assert private == []
