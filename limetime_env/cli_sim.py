@@ -8,6 +8,13 @@ per-interval table (or JSON). Force profiles:
   until a cruise speed, hold it, full braking to stop at the end — the classic regimes) or
   ``flat-out`` (full traction, then full braking).
 
+Real lines (``docs/real-lines.md``): on a route with stops the profiles brake to rest at every
+stop and stand for the dwell, and the output reports each stop (arrival, departure, dwell,
+window violations) and timing point (time, speed, violations), the largest acceleration and
+deceleration against the vehicle's limits, and which windows no driver could meet
+(:func:`limetime_env.windows.check_windows`). For a vehicle with a length the overspeed check
+keeps each limit until the train's tail has passed (``--no-train-length`` switches it off).
+
 A trip that stalls is reported as failed (``failed (stalled at 1757.9 m …)``; in JSON
 ``"status": "stalled"`` and ``null`` arrival and energies), never with a zero energy or time.
 Routes of more than :data:`MAX_INTERVALS` control intervals are refused before any work;
@@ -58,6 +65,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--max-interval",
         type=positive_float,
         help=f"split into intervals of at most [m] (at most {MAX_INTERVALS} intervals in all)",
+    )
+    p.add_argument(
+        "--no-train-length",
+        action="store_true",
+        help="check the speed limits at the train's head only (default for a vehicle with a "
+        "length: each limit holds until the tail has passed)",
     )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_simulate)
@@ -188,14 +201,27 @@ def _simulate(args: argparse.Namespace) -> int:
             if bar is not None:
                 bar.close()
     bar = progress.bar("simulate", route.n)
+    use_length = False if args.no_train_length else None
     try:
-        traj = simulate(forces, route, vehicle, emap, progress=None if bar is None else bar.update)
+        traj = simulate(
+            forces,
+            route,
+            vehicle,
+            emap,
+            progress=None if bar is None else bar.update,
+            train_length=use_length,
+        )
     except ValueError as err:
         raise UsageError(f"--forces: {err}" if args.forces is not None else str(err)) from None
     finally:
         if bar is not None:
             bar.close()
     late = None if traj.stalled else traj.arrival_time - route.trip_time
+    windows = None
+    if route.has_windows:
+        from limetime_env.windows import check_windows
+
+        windows = check_windows(route, vehicle, train_length=use_length)
     if args.json:
         data = {
             "route": route.name,
@@ -205,6 +231,7 @@ def _simulate(args: argparse.Namespace) -> int:
             "trip_time_s": route.trip_time,
             "late_s": late,
             **traj.to_dict(),
+            "window_check": None if windows is None else windows.to_dict(),
         }
         print(json.dumps(data, allow_nan=False))
         return 0
@@ -223,6 +250,13 @@ def _simulate(args: argparse.Namespace) -> int:
     if late is not None:
         verdict = f"{late:.2f} s LATE" if late > 0 else f"{-late:.2f} s early"
         print(f"deadline {route.trip_time:g} s: {verdict}")
+    if traj.train_length is not None:
+        print(f"speed limits held until the tail has passed (train length {traj.train_length:g} m)")
+    if windows is not None:
+        verdict = "all can be met" if windows.feasible else "NOT ALL CAN BE MET"
+        print(f"windows on the speed limits of {vehicle.name}: {verdict}")
+        for line in windows.conflicts + windows.issues:
+            print(f"  {line}")
     elif traj.stall_interval == 0 and route.n == 1:
         print(
             "hint: one control interval cannot both start and stop the train; split the route "

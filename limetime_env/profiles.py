@@ -15,6 +15,12 @@ but decides each bisection step from a bracket of the arrival time that a secant
 shrinks, so that a handful of forward passes replace one full simulation per step. Arrival
 time is non-increasing in the cruise speed (a higher cap never lowers the speed anywhere), which
 is what makes a decided step the same as an evaluated one.
+
+Stops (``Route.stops``) are honoured: the braking bound is 0 at every stop node, so the profile
+brakes to rest there, and the forward pass stands for the dwell
+(:meth:`~limetime_env.route.Stop.departure_time`) before it starts again from rest. The
+deadline of :func:`on_time_profile` is the arrival at the end, dwell included. Passing windows
+are not aimed at (these are reference drivers, not planners).
 """
 
 from __future__ import annotations
@@ -154,6 +160,7 @@ class _Planner:
         self.eta = st.eta
         self.phi = st.phi
         self.b_max = tuple((self.u_max - c0) / m_rho for c0 in st.c0)
+        self.stops = dict(zip(route.stop_nodes, route.stops, strict=True))
         self.allow = self._allow()
         if progress is not None:
             progress(route.n)
@@ -166,7 +173,10 @@ class _Planner:
         allow = [0.0] * (n + 1)
         allow[n] = 0.5 * self.route.v_end**2
         e_top = 0.5 * self.vehicle.max_speed**2
+        stops = set(self.route.stop_nodes)
         for i in range(n - 1, -1, -1):
+            if i + 1 in stops:
+                allow[i + 1] = 0.0
             if self.closed:
                 # E1 = E0 (1 + η φ) + b φ is increasing in E0: solve E1 = allow[i+1]
                 ph, eta = self.phi[i], self.eta[i]
@@ -236,9 +246,14 @@ class _Planner:
             y1 = math.sqrt(2.0 * E1)
             t += interval_time(y, y1, b, eta, lengths[i])
             E, y = E1, y1
+            stop = self.stops.get(i + 1)
+            if stop is not None:  # at rest (the target was 0): stand for the dwell
+                E, y, t = 0.0, 0.0, stop.departure_time(t)
         return np.array(forces), t
 
     def _forward_numerical(self, e_cruise: float) -> tuple[np.ndarray, float]:
+        from limetime_env.simulator import STOP_POSITION_TOL
+
         st, n, allow = self.stepper, self.route.n, self.allow
         u_lo, u_hi = self.u_min, self.u_max
         forces = [0.0] * n
@@ -262,10 +277,15 @@ class _Planner:
                 )
                 res = st.step(i, E, u)
             forces[i] = u
-            if res.stalled:
+            stop = self.stops.get(i + 1)
+            if res.stalled and not (
+                stop is not None and st.lengths[i] - res.distance <= STOP_POSITION_TOL
+            ):
                 return np.array(forces), math.inf
             E = res.E1
             t += res.dt
+            if stop is not None:
+                E, t = 0.0, stop.departure_time(t)
         return np.array(forces), t
 
 

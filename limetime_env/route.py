@@ -18,6 +18,13 @@ File format (JSON, :meth:`Route.save` / :meth:`Route.load`)::
          "curve_radius_m": null, "tunnel_cross_section_m2": null},
         ...
       ],
+      "timing_points": [[12500.0, 480.0, 540.0, 2.78, null], ...],   # optional
+      "stops": [                                                      # optional
+        {"position_m": 15000.0, "min_dwell_s": 120.0,
+         "arrival_earliest_s": 620.0, "arrival_latest_s": 680.0,
+         "departure_earliest_s": 800.0, "departure_latest_s": 840.0},
+        ...
+      ],
       "metadata": {...}            # optional, free form (e.g. reconstruction data)
     }
 
@@ -25,10 +32,21 @@ Gradients are given in per mille (rise over run × 1000, positive uphill); speed
 (``speed_limit_kmh``) or m/s (``speed_limit_mps``); ``curve_radius_m`` is the absolute curve
 radius (``null`` for straight track) and ``tunnel_cross_section_m2`` the tunnel cross section
 (``null`` outside tunnels). Units are converted to SI once, at load time.
+
+Journeys (SPEC §9, ``docs/real-lines.md``): ``timing_points`` are passing windows
+``[position m, earliest s, latest s, v_min m/s, v_max m/s]`` (``null`` = free) on the time and
+speed at which the train's head passes a position; ``stops`` are intermediate stops where the
+train comes to rest, stands at least ``min_dwell_s`` and leaves within the departure window.
+Times are from the departure at the start of the route. Every stop and timing point gets a node:
+:class:`Route` cuts the segment that contains one (the pieces keep the segment's properties), so
+a route with points has nodes exactly there (:meth:`Route.node_index`). A file without a
+``stops`` key may still give stops the TTOBench way, as stopping points (``v_min = v_max = 0``)
+among the timing points (:func:`split_journey_points`).
 """
 
 from __future__ import annotations
 
+import bisect
 import json
 import math
 from collections.abc import Sequence
@@ -44,6 +62,9 @@ from limetime_env import _validate as check
 from limetime_env.constants import KMH
 
 FORMAT = "limetime-route/1"
+
+NODE_TOL = 1e-6
+"""A stop or timing point this close [m] to a node is at that node (no cut is made)."""
 
 
 @dataclass(frozen=True)
@@ -87,9 +108,14 @@ class Segment:
 
 @dataclass(frozen=True)
 class TimingPoint:
-    """A journey timing point (TTOBench): time and speed windows at a position.
+    """A passing window (TTOBench timing point): time and speed windows at a position.
 
-    ``None`` means no constraint. Times [s] from departure, speeds [m/s].
+    The train's head must pass ``position`` at a time in ``[earliest, latest]`` and a speed in
+    ``[v_min, v_max]``; ``None`` means no constraint. Times [s] from the departure at the start
+    of the route, speeds [m/s]. A timing point at the end of the route is the arrival window.
+
+    Raises:
+        ValueError: A non-finite number, a negative speed, or a window with lower > upper.
     """
 
     position: float
@@ -97,6 +123,111 @@ class TimingPoint:
     latest: float | None = None
     v_min: float | None = None
     v_max: float | None = None
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        set_(self, "position", check.finite("TimingPoint.position", self.position))
+        for name in ("earliest", "latest"):
+            value = getattr(self, name)
+            if value is not None:
+                set_(self, name, check.finite(f"TimingPoint.{name}", value))
+        for name in ("v_min", "v_max"):
+            value = getattr(self, name)
+            if value is not None:
+                set_(self, name, check.nonnegative(f"TimingPoint.{name}", value))
+        _check_window(f"TimingPoint at {self.position:g} m", "time", self.earliest, self.latest)
+        _check_window(f"TimingPoint at {self.position:g} m", "speed", self.v_min, self.v_max)
+
+    @property
+    def is_stop(self) -> bool:
+        """Whether both speed bounds are 0 (a TTOBench stopping point)."""
+        return self.v_min == 0.0 and self.v_max == 0.0
+
+    def time_violation(self, t: float) -> float:
+        """How far [s] the passing time ``t`` lies outside ``[earliest, latest]`` (0 inside)."""
+        return _outside(t, self.earliest, self.latest)
+
+    def speed_violation(self, v: float) -> float:
+        """How far [m/s] the passing speed ``v`` lies outside ``[v_min, v_max]`` (0 inside)."""
+        return _outside(v, self.v_min, self.v_max)
+
+
+@dataclass(frozen=True)
+class Stop:
+    """An intermediate stop: the train comes to rest at ``position``, stands, and leaves again.
+
+    Attributes:
+        position: Where the train stands [m from the start of the route]; strictly inside it.
+        min_dwell: Shortest standing time [s], ≥ 0.
+        arrival_earliest, arrival_latest: Window on the arrival time [s] (``None`` = free).
+        departure_earliest, departure_latest: Window on the departure time [s].
+
+    The dwell rule (:meth:`departure_time`): a train that arrives at ``t_a`` leaves at
+    ``max(t_a + min_dwell, departure_earliest)``, the earliest departure the stop allows.
+
+    Raises:
+        ValueError: A non-finite number, a negative dwell, a window with earliest > latest, or a
+            departure window that closes before ``arrival_earliest + min_dwell``.
+    """
+
+    position: float
+    min_dwell: float = 0.0
+    arrival_earliest: float | None = None
+    arrival_latest: float | None = None
+    departure_earliest: float | None = None
+    departure_latest: float | None = None
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        set_(self, "position", check.finite("Stop.position", self.position))
+        set_(self, "min_dwell", check.nonnegative("Stop.min_dwell", self.min_dwell))
+        for name in _STOP_WINDOWS:
+            value = getattr(self, name)
+            if value is not None:
+                set_(self, name, check.finite(f"Stop.{name}", value))
+        where = f"Stop at {self.position:g} m"
+        _check_window(where, "arrival", self.arrival_earliest, self.arrival_latest)
+        _check_window(where, "departure", self.departure_earliest, self.departure_latest)
+        if self.departure_latest is not None and self.arrival_earliest is not None:
+            first = self.arrival_earliest + self.min_dwell
+            if self.departure_latest < first:
+                raise ValueError(
+                    f"{where}: departure_latest {self.departure_latest:g} s is before "
+                    f"arrival_earliest + min_dwell = {first:g} s; no arrival allows a departure "
+                    "in the window"
+                )
+
+    def departure_time(self, arrival: float) -> float:
+        """The departure [s] of a train that arrives at ``arrival`` [s]: after the minimum
+        dwell, and not before the departure window opens."""
+        t = arrival + self.min_dwell
+        if self.departure_earliest is not None and self.departure_earliest > t:
+            return self.departure_earliest
+        return t
+
+    def arrival_violation(self, t: float) -> float:
+        """How far [s] the arrival ``t`` lies outside the arrival window (0 inside)."""
+        return _outside(t, self.arrival_earliest, self.arrival_latest)
+
+    def departure_violation(self, t: float) -> float:
+        """How far [s] the departure ``t`` lies outside the departure window (0 inside)."""
+        return _outside(t, self.departure_earliest, self.departure_latest)
+
+
+_STOP_WINDOWS = ("arrival_earliest", "arrival_latest", "departure_earliest", "departure_latest")
+
+
+def _check_window(where: str, what: str, lo: float | None, hi: float | None) -> None:
+    if lo is not None and hi is not None and lo > hi:
+        raise ValueError(f"{where}: {what} window lower {lo:g} > upper {hi:g}")
+
+
+def _outside(x: float, lo: float | None, hi: float | None) -> float:
+    if lo is not None and x < lo:
+        return lo - x
+    if hi is not None and x > hi:
+        return x - hi
+    return 0.0
 
 
 @dataclass(frozen=True)
@@ -109,11 +240,16 @@ class Route:
         trip_time: Time limit T_max [s].
         v_start: Speed at the start [m/s] (the thesis: 0).
         v_end: Speed at the end [m/s] (the thesis: 0).
-        timing_points: Journey timing points inside the trip (informative; the trip deadline
-            is ``trip_time``).
+        timing_points: Passing windows (:class:`TimingPoint`), ordered by position, in
+            ``[0, length]``; the trip deadline is ``trip_time`` whatever they say.
         description: Free text.
         metadata: Free-form data kept with the route (e.g. the reconstruction of thesis routes
             2–6: shape, amplitude, whether calibrated).
+        stops: Intermediate stops (:class:`Stop`), strictly inside the route, in increasing
+            position.
+
+    The segment that contains a stop or timing point (farther than :data:`NODE_TOL` from its
+    ends) is cut there, so every point has a node. A route without points is unchanged.
     """
 
     name: str
@@ -124,6 +260,7 @@ class Route:
     timing_points: tuple[TimingPoint, ...] = ()
     description: str = field(default="", compare=False)
     metadata: dict[str, Any] = field(default_factory=dict, compare=False, hash=False)
+    stops: tuple[Stop, ...] = ()
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -162,6 +299,17 @@ class Route:
             if not isinstance(p, TimingPoint):
                 raise TypeError(f"Route.timing_points[{k}] must be a TimingPoint, got {p!r}")
         set_(self, "timing_points", points)
+        if isinstance(self.stops, str | bytes) or not hasattr(self.stops, "__iter__"):
+            raise TypeError(
+                f"Route.stops must be a sequence of Stop, got {type(self.stops).__name__}"
+            )
+        stops = tuple(self.stops)
+        for k, stop in enumerate(stops):
+            if not isinstance(stop, Stop):
+                raise TypeError(f"Route.stops[{k}] must be a Stop, got {stop!r}")
+        set_(self, "stops", stops)
+        if points or stops:
+            set_(self, "segments", _cut_at_points(segs, points, stops))
         if not isinstance(self.metadata, dict):
             raise TypeError(f"Route.metadata must be a dict, got {type(self.metadata).__name__}")
 
@@ -177,6 +325,7 @@ class Route:
                     self.v_start,
                     self.v_end,
                     self.timing_points,
+                    self.stops,
                 )
             )
             self.__dict__["_hash"] = h
@@ -223,7 +372,109 @@ class Route:
         lim = self.speed_limits
         return _frozen(np.minimum(np.r_[lim[0], lim], np.r_[lim, lim[-1]]))
 
+    def node_index(self, position: float) -> int:
+        """The index of the node at ``position`` [m] (within :data:`NODE_TOL`).
+
+        Raises:
+            ValueError: No node is there.
+        """
+        pos = self.positions
+        k = int(np.searchsorted(pos, position))
+        best = min(
+            (j for j in (k - 1, k) if 0 <= j < len(pos)), key=lambda j: abs(pos[j] - position)
+        )
+        if abs(pos[best] - position) > NODE_TOL:
+            raise ValueError(f"route {self.name!r} has no node at {position:g} m")
+        return best
+
+    @cached_property
+    def stop_nodes(self) -> tuple[int, ...]:
+        """Node index of each stop."""
+        return tuple(self.node_index(s.position) for s in self.stops)
+
+    @cached_property
+    def timing_nodes(self) -> tuple[int, ...]:
+        """Node index of each timing point."""
+        return tuple(self.node_index(p.position) for p in self.timing_points)
+
+    @property
+    def has_windows(self) -> bool:
+        """Whether the route has stops or timing points."""
+        return bool(self.stops or self.timing_points)
+
     # ------------------------------------------------------------------ transformations
+    def for_train_length(self, length: float) -> Route:
+        """The speed limits a train of ``length`` [m] must keep, as a route (SPEC §9).
+
+        A limit holds until the train's tail has left its section, so the limit at head
+        position ``s`` is ``W(s) = min V(x)`` over ``x ∈ [s − length, s]`` (the part before the
+        start of the route is not known and is left out: the train starts there). A drop of
+        the limit takes effect at its change point, a rise ``length`` metres later. Segments are
+        cut where ``W`` changes and get ``speed_limit = W`` there; every other property, every
+        node, stop and timing point is kept. ``metadata["train_length_m"]`` records the length:
+        applying the same length again returns the route itself, another length is refused
+        (the original limits are no longer known). ``length = 0`` returns the route.
+
+        Raises:
+            ValueError: A negative or non-finite length, a route already adjusted for another
+                length, or an end speed above the effective last limit.
+        """
+        length = check.nonnegative("train length", length)
+        done = self.metadata.get("train_length_m")
+        if done is not None:
+            if done == length:
+                return self
+            raise ValueError(
+                f"route {self.name!r} already has the speed limits of a {done:g} m train; "
+                f"apply for_train_length({length:g}) to the original route"
+            )
+        if length == 0.0:
+            return self
+        pos, lim = self.positions, self.speed_limits
+        starts, values = [0.0], [float(lim[0])]
+        for i in range(1, self.n):
+            if lim[i] != values[-1]:
+                starts.append(float(pos[i]))
+                values.append(float(lim[i]))
+        total = self.length
+        ends = starts[1:] + [total]
+        cuts = sorted(
+            {p for p in starts[1:]} | {p + length for p in starts[1:] if p + length < total}
+        )
+        grid = [0.0]
+        for p in cuts:
+            if p - grid[-1] > NODE_TOL and total - p > NODE_TOL:
+                grid.append(p)
+        grid.append(total)
+
+        def effective(a: float, b: float) -> float:
+            mid = 0.5 * (a + b)
+            lo = bisect.bisect_right(ends, mid - length)
+            hi = bisect.bisect_left(starts, mid)
+            return min(values[lo:hi])
+
+        pieces = [(a, b, effective(a, b)) for a, b in zip(grid[:-1], grid[1:], strict=True)]
+        pieces = _join_equal(pieces)
+        segs: list[Segment] = []
+        k = 0
+        for i, seg in enumerate(self.segments):
+            a, b = float(pos[i]), float(pos[i + 1])
+            while pieces[k][1] <= a + NODE_TOL:
+                k += 1
+            j = k
+            here = a
+            while True:
+                stop_at = min(pieces[j][1], b)
+                if b - stop_at <= NODE_TOL:
+                    stop_at = b
+                segs.append(replace(seg, length=stop_at - here, speed_limit=pieces[j][2]))
+                if stop_at >= b:
+                    break
+                here = stop_at
+                j += 1
+        meta = {**self.metadata, "train_length_m": length}
+        return replace(self, segments=tuple(segs), metadata=meta)
+
     def split(self, max_length: float) -> Route:
         """Cut every segment into equal control intervals no longer than ``max_length`` [m]."""
         max_length = check.positive("max_length", max_length)
@@ -264,6 +515,14 @@ class Route:
             "timing_points": [
                 [p.position, p.earliest, p.latest, p.v_min, p.v_max] for p in self.timing_points
             ],
+            "stops": [
+                {
+                    "position_m": s.position,
+                    "min_dwell_s": s.min_dwell,
+                    **{f"{name}_s": getattr(s, name) for name in _STOP_WINDOWS},
+                }
+                for s in self.stops
+            ],
             "metadata": self.metadata,
         }
 
@@ -280,7 +539,7 @@ class Route:
         if fmt != FORMAT:
             raise ValueError(f"{source}: format must be {FORMAT!r}, got {fmt!r}")
         known = {"format", "name", "description", "trip_time_s", "v_start_mps", "v_end_mps"}
-        known |= {"segments", "metadata", "timing_points"}
+        known |= {"segments", "metadata", "timing_points", "stops"}
         unknown = sorted(set(data) - known)
         if unknown:
             raise ValueError(f"{source}: unknown keys {unknown}; valid keys: {sorted(known)}")
@@ -317,17 +576,38 @@ class Route:
                 None if x is None else check.finite(f"{source}: timing_points[{k}][{j}]", x)
                 for j, x in enumerate(p[1:], start=1)
             ]
-            points.append(TimingPoint(position, *rest))
-        return cls(
-            name=str(data.get("name", source)),
-            segments=tuple(segments),
-            trip_time=check.finite(f"{source}: trip_time_s", data["trip_time_s"]),
-            v_start=check.finite(f"{source}: v_start_mps", data.get("v_start_mps", 0.0)),
-            v_end=check.finite(f"{source}: v_end_mps", data.get("v_end_mps", 0.0)),
-            timing_points=tuple(points),
-            description=str(data.get("description", "")),
-            metadata=dict(metadata or {}),
-        )
+            try:
+                points.append(TimingPoint(position, *rest))
+            except ValueError as err:
+                raise ValueError(f"{source}: timing_points[{k}]: {err}") from None
+        length = float(sum(seg.length for seg in segments))
+        if "stops" in data:
+            raw_stops = data["stops"]
+            if not isinstance(raw_stops, list):
+                raise ValueError(
+                    f"{source}: 'stops' must be a list of objects with 'position_m', "
+                    f"'min_dwell_s' and the window times, got {raw_stops!r}"
+                )
+            stops = [_stop_from_dict(x, f"{source}: stops[{k}]") for k, x in enumerate(raw_stops)]
+        else:  # TTOBench style: stopping points (v_min = v_max = 0) among the timing points
+            points, stops = split_journey_points(points, length, where=f"{source}: timing_points")
+        try:
+            return cls(
+                name=str(data.get("name", source)),
+                segments=tuple(segments),
+                trip_time=check.finite(f"{source}: trip_time_s", data["trip_time_s"]),
+                v_start=check.finite(f"{source}: v_start_mps", data.get("v_start_mps", 0.0)),
+                v_end=check.finite(f"{source}: v_end_mps", data.get("v_end_mps", 0.0)),
+                timing_points=tuple(points),
+                description=str(data.get("description", "")),
+                metadata=dict(metadata or {}),
+                stops=tuple(stops),
+            )
+        except ValueError as err:
+            message = str(err)
+            raise ValueError(
+                message if message.startswith(source) else f"{source}: {message}"
+            ) from None
 
     @classmethod
     def load(cls, path: str | Path) -> Route:
@@ -391,6 +671,150 @@ def _segment_from_dict(raw: Any, where: str) -> Segment:
     except ValueError as err:
         message = str(err)
         raise ValueError(message if message.startswith(where) else f"{where}: {message}") from None
+
+
+_STOP_KEYS = ("position_m", "min_dwell_s") + tuple(f"{name}_s" for name in _STOP_WINDOWS)
+
+
+def _stop_from_dict(raw: Any, where: str) -> Stop:
+    if not isinstance(raw, dict):
+        raise ValueError(f"{where} must be an object with keys {list(_STOP_KEYS)}, got {raw!r}")
+    unknown = sorted(set(raw) - set(_STOP_KEYS))
+    if unknown:
+        raise ValueError(f"{where}: unknown keys {unknown}; valid keys: {list(_STOP_KEYS)}")
+    if "position_m" not in raw:
+        raise ValueError(f"{where}: missing required key 'position_m'")
+    values: dict[str, Any] = {
+        "position": check.finite(f"{where}.position_m", raw["position_m"]),
+        "min_dwell": check.nonnegative(f"{where}.min_dwell_s", raw.get("min_dwell_s", 0.0)),
+    }
+    for name in _STOP_WINDOWS:
+        value = raw.get(f"{name}_s")
+        values[name] = None if value is None else check.finite(f"{where}.{name}_s", value)
+    try:
+        return Stop(**values)
+    except ValueError as err:
+        raise ValueError(f"{where}: {err}") from None
+
+
+def split_journey_points(
+    points: Sequence[TimingPoint], length: float, where: str = "timing points"
+) -> tuple[list[TimingPoint], list[Stop]]:
+    """Passing windows and stops from TTOBench-style timing points (SPEC §9).
+
+    Positions are from the start of the route (``0 … length`` [m]), times from the departure.
+    A stopping point (``v_min = v_max = 0``) at the start is the departure and is dropped (the
+    times are relative to it); one at the end becomes the arrival window (a timing point at
+    ``length`` with its time window and no speed window: the end speed is ``Route.v_end``). Two
+    consecutive stopping points at one position inside the route are a :class:`Stop`: the
+    first window bounds the arrival, the second the departure, and ``min_dwell`` is the dwell
+    the two windows imply, ``max(0, departure earliest − arrival latest)`` (0 when either is
+    open). A single stopping point inside is a stop with only an arrival window. Every other
+    point is a passing window and is kept as it is.
+
+    Raises:
+        ValueError: Naming ``where`` and the point, for a stop whose windows contradict.
+    """
+    passing: list[TimingPoint] = []
+    stops: list[Stop] = []
+    k = 0
+    while k < len(points):
+        p = points[k]
+        if not p.is_stop:
+            passing.append(p)
+        elif p.position <= NODE_TOL:
+            pass  # the departure from the start
+        elif p.position >= length - NODE_TOL:
+            passing.append(TimingPoint(p.position, p.earliest, p.latest))
+        else:
+            nxt = points[k + 1] if k + 1 < len(points) else None
+            pair = nxt is not None and nxt.is_stop and abs(nxt.position - p.position) <= NODE_TOL
+            dep = nxt if pair and nxt is not None else TimingPoint(p.position)
+            dwell = 0.0
+            if dep.earliest is not None and p.latest is not None:
+                dwell = max(0.0, dep.earliest - p.latest)
+            try:
+                stops.append(
+                    Stop(p.position, dwell, p.earliest, p.latest, dep.earliest, dep.latest)
+                )
+            except ValueError as err:
+                raise ValueError(f"{where}[{k}]: {err}") from None
+            k += 1 if pair else 0
+        k += 1
+    return passing, stops
+
+
+def _cut_at_points(
+    segments: tuple[Segment, ...], points: tuple[TimingPoint, ...], stops: tuple[Stop, ...]
+) -> tuple[Segment, ...]:
+    """Check the points' positions and order; cut the segments so that each has a node."""
+    ends = np.cumsum([s.length for s in segments])
+    total = float(ends[-1])
+    last = -math.inf
+    for k, p in enumerate(points):
+        if not -NODE_TOL <= p.position <= total + NODE_TOL:
+            raise ValueError(
+                f"Route.timing_points[{k}] position {p.position:g} m is outside the route "
+                f"[0, {total:g}] m"
+            )
+        if p.position < last:
+            raise ValueError(
+                f"Route.timing_points must be ordered by position: timing_points[{k}] at "
+                f"{p.position:g} m comes after {last:g} m"
+            )
+        last = p.position
+        if p.is_stop and NODE_TOL < p.position < total - NODE_TOL:
+            raise ValueError(
+                f"Route.timing_points[{k}] at {p.position:g} m has v_min = v_max = 0, a stop: "
+                "give it as a Stop in Route.stops (with its arrival and departure windows)"
+            )
+    last = NODE_TOL
+    for k, stop in enumerate(stops):
+        if not NODE_TOL < stop.position < total - NODE_TOL:
+            raise ValueError(
+                f"Route.stops[{k}] position {stop.position:g} m must be strictly inside the "
+                f"route (0, {total:g}) m; the start and end speeds are Route.v_start/v_end"
+            )
+        if k and stop.position <= last + NODE_TOL:
+            raise ValueError(
+                f"Route.stops must be in increasing position: stops[{k}] at "
+                f"{stop.position:g} m comes at or before {last:g} m"
+            )
+        last = stop.position
+        for j, p in enumerate(points):
+            if abs(p.position - stop.position) <= NODE_TOL:
+                raise ValueError(
+                    f"Route.timing_points[{j}] is at the stop at {stop.position:g} m; give the "
+                    "windows there as the stop's arrival and departure windows"
+                )
+    wanted = sorted({p.position for p in points} | {s.position for s in stops})
+    out: list[Segment] = []
+    start = 0.0
+    w = 0
+    for seg, end in zip(segments, ends.tolist(), strict=True):
+        here = start
+        while w < len(wanted) and wanted[w] < end - NODE_TOL:
+            cut = wanted[w]
+            w += 1
+            if cut - here > NODE_TOL:
+                out.append(replace(seg, length=cut - here))
+                here = cut
+        out.append(seg if here == start else replace(seg, length=end - here))
+        while w < len(wanted) and wanted[w] <= end + NODE_TOL:
+            w += 1
+        start = end
+    return tuple(out)
+
+
+def _join_equal(pieces: list[tuple[float, float, float]]) -> list[tuple[float, float, float]]:
+    """``(start, end, value)`` pieces with neighbours of equal value joined."""
+    out = [pieces[0]]
+    for a, b, v in pieces[1:]:
+        if v == out[-1][2]:
+            out[-1] = (out[-1][0], b, v)
+        else:
+            out.append((a, b, v))
+    return out
 
 
 def _frozen(values: Sequence[float] | np.ndarray) -> np.ndarray:

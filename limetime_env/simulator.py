@@ -13,6 +13,29 @@ for the environment, the MILP plans and the agents alike. Pure functions, no Gym
 
 Curve and tunnel resistance only change the interval coefficients ``c0_i`` and ``c2_i``
 (:mod:`limetime_env.physics`), so they keep the closed form where it applies.
+
+Real-line rules (SPEC §9, ``docs/real-lines.md``):
+
+* **Stops** (``Route.stops``): the train must come to rest at the stop's node. It is at rest
+  when it stalls at most :data:`STOP_POSITION_TOL` before the node, or reaches the node so
+  slowly that, decelerating as it does there, it would stop within :data:`STOP_POSITION_TOL`
+  after it (``E ≤ STOP_POSITION_TOL · |dE/ds|``). Then its energy is set to 0, it stands for
+  the dwell (:meth:`~limetime_env.route.Stop.departure_time`: the minimum dwell, or until the
+  departure window opens) and the next interval starts from rest at the departure time
+  (``Trajectory.t`` at the stop node is the arrival). A train that reaches the stop faster is
+  reported as not stopped and drives on with its speed (no dwell); one that stalls farther
+  before the node is a stall, as anywhere else.
+* **Timing points** (``Route.timing_points``): the time and speed at the point's node, and how
+  far they lie outside the windows.
+* **Acceleration** ``a = dv/dt = dE/ds = (f(u, v) − c0_i − c1 v − c2_i v²)/(mρ)`` with the
+  applied force ``f`` (the envelope's ``α + β/v`` on each speed range). Within an interval the
+  speed is monotone, so the extremes of ``a`` lie at the two end nodes or, with a power
+  envelope, at a kink of the envelope crossed inside (or, on a ``−P/v`` braking branch, where
+  ``a`` is stationary); :attr:`Trajectory.acceleration_extremes` evaluates all of them, exactly.
+  The interval's mean ``(v1² − v0²)/(2Δs)`` (the distance mean of ``a``) never exceeds them.
+* **Train length**: with ``train_length`` the overspeed check uses the limits of
+  :meth:`~limetime_env.route.Route.for_train_length` (the lowest limit under the train),
+  checked exactly at every point where they change.
 """
 
 from __future__ import annotations
@@ -20,7 +43,7 @@ from __future__ import annotations
 import functools
 import math
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -32,7 +55,7 @@ from limetime_env.efficiency_map import EfficiencyMap
 from limetime_env.efficiency_map import preset_names as map_presets
 from limetime_env.energy import EnergyModel
 from limetime_env.physics import interval_coefficients
-from limetime_env.route import Route, resolve_route
+from limetime_env.route import NODE_TOL, Route, Stop, TimingPoint, resolve_route
 from limetime_env.vehicle import Vehicle
 from limetime_env.vehicle import preset_names as vehicle_presets
 
@@ -44,6 +67,18 @@ OVERSPEED_TOL = 1e-6
 
 PROGRESS_CHUNK = 4096
 """Intervals between two ``progress`` calls of :func:`simulate`."""
+
+STOP_POSITION_TOL = 0.01
+"""How far [m] from a stop's node the train may come to rest and count as stopped there: the
+environment's "stopped short" tolerance (``limetime_env.envs.rules.STOP_SHORT_TOL``), far below
+a platform's stopping accuracy (tens of centimetres). In time it is small too: braking at
+0.5 m/s², the last centimetre takes 0.2 s, the last millimetre 0.06 s."""
+
+ACCEL_TOL = 1e-6
+"""Accelerations up to this much [m/s²] above a vehicle's limit are rounding, not violations."""
+
+SHOWN_VIOLATIONS = 5
+"""Acceleration violations listed in :meth:`Trajectory.table` (all are in the dict)."""
 
 FORCE_TOL = 1e-10
 """Default tolerance [J/kg] on the end energy of :meth:`IntervalStepper.force_to` (general
@@ -132,6 +167,68 @@ class IntervalStepper:
             return u_lo
         return force_root(end_state, u_lo, u_hi, E_target, tol)
 
+    def acceleration(self, i: int, u: float, v: float) -> float:
+        """``dv/dt`` [m/s²] in interval ``i`` under command ``u`` at speed ``v`` (module
+        docstring): the applied force of the envelope minus the resistance, over ``mρ``."""
+        if self.closed_form:
+            f = u
+        else:
+            f = _applied_force(self._envelope, u, v)
+        return (f - self.c0[i] - self.c1 * v - self.c2[i] * v * v) / self.m_rho
+
+    def acceleration_range(
+        self, i: int, u: float, v_lo: float, v_hi: float
+    ) -> tuple[float, float, float, float]:
+        """``(a_min, v_at_min, a_max, v_at_max)``: the extremes of ``dv/dt`` [m/s²] over speeds
+        ``[v_lo, v_hi]`` in interval ``i`` under ``u``, and the speeds [m/s] where they occur.
+
+        Candidates: the two ends; with a power envelope also the kinks of the applied force
+        inside and the stationary points of ``a`` on ``α + β/v`` branches (``2 c2 v³ + c1 v²
+        + β = 0``). Without a power envelope ``a`` is monotone in ``v`` and the ends suffice.
+        """
+        speeds = [v_lo, v_hi]
+        if not self.closed_form and self.vehicle.has_power_limit:
+            c1, c2 = self.c1, self.c2[i]
+            for lo, hi, _, beta, _, _ in self._envelope.ranges(u):
+                if v_lo < lo < v_hi:
+                    speeds.append(lo)
+                if beta < 0.0 and (c1 > 0.0 or c2 > 0.0):
+                    for root in np.roots([2.0 * c2, c1, 0.0, beta]):
+                        r = float(root.real)
+                        if abs(root.imag) < 1e-9 * max(1.0, abs(r)) and max(lo, v_lo) < r < min(
+                            hi, v_hi
+                        ):
+                            speeds.append(r)
+        acc = [(self.acceleration(i, u, v), v) for v in speeds]
+        a_min, v_min = min(acc)
+        a_max, v_max = max(acc)
+        return a_min, v_min, a_max, v_max
+
+    @functools.cached_property
+    def _envelope(self) -> Any:
+        from limetime_env.numerical import AppliedForceLaws
+
+        return AppliedForceLaws(self.vehicle)
+
+    def distance_to_speed(self, i: int, u: float, v0: float, v: float) -> float:
+        """Distance [m] from the start of interval ``i`` (entered at ``v0`` [m/s] under ``u``)
+        to where the speed is ``v`` (between ``v0`` and the end speed):
+        ``∫ v dv / a(v)`` by adaptive quadrature, split at the envelope's kinks."""
+        from scipy.integrate import quad
+
+        if v == v0:
+            return 0.0
+        lo, hi = min(v0, v), max(v0, v)
+        edges = [lo, hi]
+        if not self.closed_form:
+            edges += [r[0] for r in self._envelope.ranges(u) if lo < r[0] < hi]
+        edges.sort()
+        total = 0.0
+        for a, b in zip(edges[:-1], edges[1:], strict=False):
+            part, _ = quad(lambda w: w / self.acceleration(i, u, w), a, b, limit=200)
+            total += part
+        return abs(total)
+
 
 def force_root(
     end_state: Callable[[float], tuple[float, bool]],
@@ -186,6 +283,101 @@ def force_root(
     return u_hi if target <= E_TOL else u_lo
 
 
+def _applied_force(envelope: Any, u: float, v: float) -> float:
+    """The force [N] the vehicle applies at speed ``v`` under command ``u`` (the envelope's
+    ``α + β/v`` on the speed range that holds ``v``)."""
+    for _lo, hi, alpha, beta, _, _ in envelope.ranges(u):
+        if v < hi or hi == math.inf:
+            return alpha + (beta / v if beta != 0.0 and v > 0.0 else 0.0)
+    raise AssertionError("force ranges cover [0, inf)")
+
+
+@dataclass(frozen=True)
+class StopVisit:
+    """What the train did at one :class:`~limetime_env.route.Stop`.
+
+    Attributes:
+        stop: The stop (its position, minimum dwell and windows).
+        node: Its node index.
+        arrival: Arrival time [s] (when it came to rest, or passed the node).
+        departure: Departure time [s] (:meth:`Stop.departure_time`; the arrival if it did not
+            stop).
+        stopped: Whether it came to rest there (module docstring).
+        arrival_speed: Speed [m/s] at the node before coming to rest (0 if it stopped within
+            the tolerance short of it).
+    """
+
+    stop: Stop
+    node: int
+    arrival: float
+    departure: float
+    stopped: bool
+    arrival_speed: float
+
+    @property
+    def dwell(self) -> float:
+        """Standing time [s]."""
+        return self.departure - self.arrival
+
+    def to_dict(self) -> dict[str, Any]:
+        """``position_m``, ``arrival_s``, ``departure_s``, ``dwell_s``, whether it stopped, the
+        windows and how far the times lie outside them (0 inside)."""
+        st = self.stop
+        return {
+            "position_m": st.position,
+            "arrival_s": self.arrival,
+            "departure_s": self.departure,
+            "dwell_s": self.dwell,
+            "stopped": self.stopped,
+            "arrival_speed_mps": self.arrival_speed,
+            "min_dwell_s": st.min_dwell,
+            "arrival_earliest_s": st.arrival_earliest,
+            "arrival_latest_s": st.arrival_latest,
+            "departure_earliest_s": st.departure_earliest,
+            "departure_latest_s": st.departure_latest,
+            "arrival_violation_s": st.arrival_violation(self.arrival),
+            "departure_violation_s": st.departure_violation(self.departure),
+        }
+
+
+@dataclass(frozen=True)
+class TimingPass:
+    """When and how fast the train passed one :class:`~limetime_env.route.TimingPoint`
+    (``time``/``speed`` NaN if it never got there)."""
+
+    point: TimingPoint
+    node: int
+    time: float
+    speed: float
+
+    @property
+    def violation(self) -> float | None:
+        """Seconds outside the time window (0 inside, ``None`` if not reached)."""
+        return None if math.isnan(self.time) else self.point.time_violation(self.time)
+
+    @property
+    def speed_violation(self) -> float | None:
+        """m/s outside the speed window (0 inside, ``None`` if not reached)."""
+        return None if math.isnan(self.speed) else self.point.speed_violation(self.speed)
+
+    def to_dict(self) -> dict[str, Any]:
+        """``position_m``, ``time_s``, ``earliest_s``, ``latest_s``, ``violation_s`` and the
+        same for the speed window."""
+        p = self.point
+        reached = not math.isnan(self.time)
+        return {
+            "position_m": p.position,
+            "time_s": self.time if reached else None,
+            "earliest_s": p.earliest,
+            "latest_s": p.latest,
+            "violation_s": self.violation,
+            "speed_mps": self.speed if reached else None,
+            "v_min_mps": p.v_min,
+            "v_max_mps": p.v_max,
+            "speed_violation_mps": self.speed_violation,
+        }
+
+
 @dataclass(frozen=True)
 class Trajectory:
     """The exact trajectory of a force profile.
@@ -211,6 +403,16 @@ class Trajectory:
         overspeed: Whether the speed exceeded a limit (route or vehicle) anywhere.
         overspeed_intervals: Intervals where it did.
         overspeed_by: Largest excess over the limit per interval [m/s] (0 where none).
+        stops: What the train did at each of the route's stops (:class:`StopVisit`, only
+            those reached).
+        timing_points: When and how fast it passed each timing point (:class:`TimingPass`).
+        train_length: The train length [m] whose limits the overspeed check used (SPEC §9),
+            or ``None`` for the route's own limits.
+        stepper: The :class:`IntervalStepper` that produced it (for the accelerations).
+
+    ``t`` at a stop node is the arrival; the dwell lies between it and the next node's time.
+    Accelerations (:attr:`node_accelerations`, :attr:`acceleration_extremes`, …) are computed
+    on first use.
     """
 
     positions: np.ndarray
@@ -230,6 +432,142 @@ class Trajectory:
     overspeed: bool
     overspeed_intervals: tuple[int, ...]
     overspeed_by: np.ndarray
+    stops: tuple[StopVisit, ...] = ()
+    timing_points: tuple[TimingPass, ...] = ()
+    train_length: float | None = None
+    stepper: IntervalStepper | None = field(default=None, repr=False, compare=False)
+
+    # ------------------------------------------------------------------ accelerations
+    @property
+    def _reached(self) -> int:
+        """Intervals driven (all, or up to and including the stall)."""
+        return len(self.forces) if self.stall_interval is None else self.stall_interval + 1
+
+    def _end_speeds(self, i: int) -> tuple[float, float]:
+        """Speed at the start of interval ``i`` and at its end (0 at a stall point; the
+        speed before a stop's reset to rest)."""
+        v0 = float(self.v[i])
+        if i == self.stall_interval:
+            return v0, 0.0
+        return v0, self._arrival_speeds.get(i + 1, float(self.v[i + 1]))
+
+    @functools.cached_property
+    def _arrival_speeds(self) -> dict[int, float]:
+        return {visit.node: visit.arrival_speed for visit in self.stops}
+
+    @functools.cached_property
+    def node_accelerations(self) -> np.ndarray:
+        """``dv/dt`` [m/s²] at the start and at the end of each interval under its force,
+        shape (N, 2) (NaN where not driven; at a stall, the end is the stall point)."""
+        out = np.full((len(self.forces), 2), np.nan)
+        st = self.stepper
+        if st is None:
+            return out
+        for i in range(self._reached):
+            v0, v1 = self._end_speeds(i)
+            u = float(self.forces[i])
+            out[i] = st.acceleration(i, u, v0), st.acceleration(i, u, v1)
+        return out
+
+    @functools.cached_property
+    def mean_accelerations(self) -> np.ndarray:
+        """``(v1² − v0²)/(2 Δs)`` [m/s²] per interval: the distance mean of ``dv/dt`` (NaN
+        where not driven; over the stall distance at a stall)."""
+        out = np.full(len(self.forces), np.nan)
+        for i in range(self._reached):
+            v0, v1 = self._end_speeds(i)
+            ds = self.positions[i + 1] - self.positions[i]
+            if i == self.stall_interval and self.stall_position is not None:
+                ds = self.stall_position - self.positions[i]
+            out[i] = (v1 * v1 - v0 * v0) / (2.0 * ds) if ds > 0 else 0.0
+        return out
+
+    @property
+    def acceleration_extremes(self) -> np.ndarray:
+        """Exact ``(min, max)`` of ``dv/dt`` [m/s²] over each interval, shape (N, 2): the end
+        nodes and, with a power envelope, the kinks and stationary points inside
+        (:meth:`IntervalStepper.acceleration_range`). NaN where not driven."""
+        return self._extremes[0]
+
+    @functools.cached_property
+    def _extremes(self) -> tuple[np.ndarray, np.ndarray]:
+        """The extremes and the speeds where they occur."""
+        out = np.full((len(self.forces), 2), np.nan)
+        speeds = np.full((len(self.forces), 2), np.nan)
+        st = self.stepper
+        if st is None:
+            return out, speeds
+        for i in range(self._reached):
+            v0, v1 = self._end_speeds(i)
+            a_min, w_min, a_max, w_max = st.acceleration_range(
+                i, float(self.forces[i]), min(v0, v1), max(v0, v1)
+            )
+            out[i] = a_min, a_max
+            speeds[i] = w_min, w_max
+        return out, speeds
+
+    @property
+    def max_acceleration(self) -> float | None:
+        """Largest ``dv/dt`` [m/s²] anywhere on the trip (``None`` if nothing was driven)."""
+        ext = self.acceleration_extremes[: self._reached]
+        return float(np.max(ext[:, 1])) if len(ext) and self.stepper is not None else None
+
+    @property
+    def max_deceleration(self) -> float | None:
+        """Largest deceleration ``−dv/dt`` [m/s²] anywhere on the trip (positive when the
+        train slows down somewhere)."""
+        ext = self.acceleration_extremes[: self._reached]
+        return float(-np.min(ext[:, 0])) if len(ext) and self.stepper is not None else None
+
+    @functools.cached_property
+    def acceleration_violations(self) -> tuple[dict[str, Any], ...]:
+        """Where ``dv/dt`` exceeds ``Vehicle.max_acceleration`` or ``−dv/dt`` exceeds
+        ``Vehicle.max_deceleration`` (by more than :data:`ACCEL_TOL`): one entry per interval
+        and kind with the interval, the position of the extreme, its value and the limit."""
+        st = self.stepper
+        if st is None:
+            return ()
+        veh = st.vehicle
+        if veh.max_acceleration is None and veh.max_deceleration is None:
+            return ()
+        ext, speeds = self._extremes
+        out = []
+        for i in range(self._reached):
+            for kind, limit, value, w in (
+                ("acceleration", veh.max_acceleration, ext[i, 1], speeds[i, 1]),
+                ("deceleration", veh.max_deceleration, -ext[i, 0], speeds[i, 0]),
+            ):
+                if limit is None or value <= limit + ACCEL_TOL:
+                    continue
+                out.append(
+                    {
+                        "interval": i,
+                        "kind": kind,
+                        "position_m": self._position_at_speed(i, float(w)),
+                        "speed_mps": float(w),
+                        "value_mps2": float(value),
+                        "limit_mps2": float(limit),
+                    }
+                )
+        return tuple(out)
+
+    def _position_at_speed(self, i: int, w: float) -> float:
+        v0, v1 = self._end_speeds(i)
+        if w == v0:
+            return float(self.positions[i])
+        if w == v1:
+            if i == self.stall_interval and self.stall_position is not None:
+                return self.stall_position
+            return float(self.positions[i + 1])
+        assert self.stepper is not None
+        return float(self.positions[i]) + self.stepper.distance_to_speed(
+            i, float(self.forces[i]), v0, w
+        )
+
+    @property
+    def acceleration_violation(self) -> bool:
+        """Whether any acceleration or deceleration limit of the vehicle is exceeded."""
+        return bool(self.acceleration_violations)
 
     @property
     def arrival_time(self) -> float:
@@ -245,13 +583,22 @@ class Trajectory:
         """One line: ``arrival 599.87 s, wheel 189.39 MJ, battery 249.28 MJ`` or
         ``failed (stalled at 1757.9 m in interval 3): …``."""
         if self.stalled:
+            before = ""
+            stepper = self.stepper
+            if stepper is not None and self.stall_position is not None:
+                ahead = [s for s in stepper.route.stops if s.position > self.stall_position]
+                if len(self.stops) < len(stepper.route.stops) and ahead:
+                    gap = ahead[0].position - self.stall_position
+                    before = f", {gap:.2f} m before the stop at {ahead[0].position:g} m"
             return (
                 f"failed (stalled at {self.stall_position:.1f} m in interval "
-                f"{self.stall_interval}): no arrival time, no trip energy"
+                f"{self.stall_interval}{before}): no arrival time, no trip energy"
             )
+        missed = [v.stop.position for v in self.stops if not v.stopped]
+        note = f"; did not stop at {', '.join(f'{x:g} m' for x in missed)}" if missed else ""
         return (
             f"arrival {self.arrival_time:.2f} s, wheel {self.total_wheel_energy / 1e6:.3f} MJ, "
-            f"battery {self.total_battery_energy / 1e6:.3f} MJ"
+            f"battery {self.total_battery_energy / 1e6:.3f} MJ{note}"
         )
 
     @property
@@ -293,10 +640,58 @@ class Trajectory:
         yield "-" * len(head)
         yield self.verdict()
         if self.overspeed:
+            which = "" if self.train_length is None else f" (train length {self.train_length:g} m)"
             yield (
-                f"OVERSPEED in intervals {list(self.overspeed_intervals)} "
+                f"OVERSPEED{which} in intervals {list(self.overspeed_intervals)} "
                 f"(by up to {self.overspeed_by.max():.3f} m/s)"
             )
+        for visit in self.stops:
+            d = visit.to_dict()
+            state = "stopped" if visit.stopped else f"NOT STOPPED ({visit.arrival_speed:.2f} m/s)"
+            yield (
+                f"stop {d['position_m']:g} m: {state}, arrival {visit.arrival:.2f} s, departure "
+                f"{visit.departure:.2f} s, dwell {visit.dwell:.2f} s"
+                + _window_note(
+                    "arrival", d["arrival_violation_s"], visit.arrival, *_win(d, "arrival")
+                )
+                + _window_note(
+                    "departure", d["departure_violation_s"], visit.departure, *_win(d, "departure")
+                )
+            )
+        for tp in self.timing_points:
+            if math.isnan(tp.time):
+                yield f"timing point {tp.point.position:g} m: not reached"
+                continue
+            p = tp.point
+            yield (
+                f"timing point {p.position:g} m: {tp.time:.2f} s at {tp.speed:.2f} m/s"
+                + _window_note("time", tp.violation or 0.0, tp.time, p.earliest, p.latest)
+                + _window_note("speed", tp.speed_violation or 0.0, tp.speed, p.v_min, p.v_max)
+            )
+        if self.stepper is not None and self._reached:
+            yield (
+                f"max acceleration {self.max_acceleration:.3f} m/s², max deceleration "
+                f"{self.max_deceleration:.3f} m/s²" + self._limit_note()
+            )
+        bad_list = self.acceleration_violations
+        for bad in bad_list[:SHOWN_VIOLATIONS]:
+            yield (
+                f"{bad['kind'].upper()} LIMIT exceeded in interval {bad['interval']} at "
+                f"{bad['position_m']:.1f} m: {bad['value_mps2']:.3f} > {bad['limit_mps2']:g} m/s²"
+            )
+        if len(bad_list) > SHOWN_VIOLATIONS:
+            more = [b["interval"] for b in bad_list[SHOWN_VIOLATIONS:]]
+            yield f"  ... and {len(more)} more (intervals {more[0]}..{more[-1]}; all in --json)"
+
+    def _limit_note(self) -> str:
+        assert self.stepper is not None
+        veh = self.stepper.vehicle
+        parts = []
+        if veh.max_acceleration is not None:
+            parts.append(f"limit {veh.max_acceleration:g}")
+        if veh.max_deceleration is not None:
+            parts.append(f"deceleration limit {veh.max_deceleration:g}")
+        return f" ({', '.join(parts)} m/s²)" if parts else ""
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready summary and arrays: only finite numbers, ``null`` where a value does not
@@ -319,7 +714,30 @@ class Trajectory:
             "forces_N": self.forces.tolist(),
             "battery_energy_J": self.battery_energy.tolist(),
             "wheel_energy_J": self.wheel_energy.tolist(),
+            "train_length_m": self.train_length,
+            "stops": [visit.to_dict() for visit in self.stops],
+            "timing_points": [tp.to_dict() for tp in self.timing_points],
+            "max_acceleration_mps2": self.max_acceleration,
+            "max_deceleration_mps2": self.max_deceleration,
+            "acceleration_violation": self.acceleration_violation,
+            "acceleration_violations": list(self.acceleration_violations),
         }
+
+
+def _win(d: dict[str, Any], what: str) -> tuple[float | None, float | None]:
+    return d[f"{what}_earliest_s"], d[f"{what}_latest_s"]
+
+
+def _window_note(
+    what: str, violation: float, value: float, lo: float | None, hi: float | None
+) -> str:
+    """`` (time outside [620, 680] by 12.3)`` when ``value`` misses its window, else ``""``."""
+    if lo is None and hi is None:
+        return ""
+    window = f"[{'-' if lo is None else f'{lo:g}'}, {'-' if hi is None else f'{hi:g}'}]"
+    if violation <= 0.0:
+        return f", {what} in {window}"
+    return f", {what.upper()} OUTSIDE {window} by {violation:.2f}"
 
 
 def _finite_list(values: np.ndarray) -> list[float | None]:
@@ -335,6 +753,7 @@ def simulate(
     e0: float | None = None,
     *,
     progress: Callable[[int], None] | None = None,
+    train_length: bool | None = None,
 ) -> Trajectory:
     """Replay a force profile exactly.
 
@@ -352,6 +771,9 @@ def simulate(
         e0: Initial kinetic energy per unit mass [J/kg]; default ``route.v_start²/2``.
         progress: Called with the number of intervals simulated since its last call, every
             :data:`PROGRESS_CHUNK` intervals (for a progress bar on long routes).
+        train_length: Whether the overspeed check keeps each limit until the train's tail
+            has left its section (``Vehicle.length``, SPEC §9); ``None`` (default): when the
+            vehicle has a length. ``True`` for a vehicle without one is an error.
 
     Returns:
         The :class:`Trajectory`. A stall ends the simulation (later nodes NaN); overspeed is
@@ -379,7 +801,16 @@ def simulate(
             f"[{vehicle.u_min:g}, {vehicle.u_max:g}] N"
         )
     e0 = 0.5 * route.v_start**2 if e0 is None else check.nonnegative("e0", e0)
-    return run_stepper(_cached_stepper(route, vehicle, efficiency_map), u, e0, progress)
+    if train_length is not None and not isinstance(train_length, bool | np.bool_):
+        raise TypeError(f"train_length must be True, False or None, got {train_length!r}")
+    if train_length and vehicle.length is None:
+        raise ValueError(
+            f"train_length=True needs a vehicle with a length; vehicle {vehicle.name!r} has "
+            "none (set Vehicle.length, or pass train_length=None or False)"
+        )
+    length = vehicle.length if train_length is not False else None
+    stepper = _cached_stepper(route, vehicle, efficiency_map)
+    return run_stepper(stepper, u, e0, progress, train_length=length)
 
 
 def resolve_inputs(
@@ -424,34 +855,76 @@ def run_stepper(
     u: np.ndarray,
     e0: float,
     progress: Callable[[int], None] | None = None,
+    *,
+    train_length: float | None = None,
 ) -> Trajectory:
     """Run a prepared :class:`IntervalStepper` over the force profile ``u`` from ``e0``;
     ``progress(k)`` (if given) is told every :data:`PROGRESS_CHUNK` intervals how many more
-    were simulated."""
+    were simulated. The route's stops are applied (module docstring); ``train_length`` [m]
+    switches the overspeed check to the limits a train of that length must keep."""
     n = stepper.n
     E_list = [e0]
     t_list = [0.0]
     results = []
     stall_interval = None
     stall_position = None
-    positions = stepper.route.positions
+    route = stepper.route
+    positions = route.positions
     step = stepper.step
     forces = u.tolist()
     chunk = max(n, 1) if progress is None else PROGRESS_CHUNK
-    for lo in range(0, n, chunk):
-        for i, ui in enumerate(forces[lo : lo + chunk], lo):
-            res = step(i, E_list[-1], ui)
-            results.append(res)
-            if res.stalled:
-                stall_interval = i
-                stall_position = float(positions[i] + res.distance)
+    stop_nodes = route.stop_nodes if route.stops else ()
+    bounds = (*stop_nodes, n)
+    visits: list[StopVisit] = []
+    arrival_speed: dict[int, float] = {}
+    start = 0
+    for leg, end in enumerate(bounds):
+        for lo in range(start, end, chunk):
+            for i, ui in enumerate(forces[lo : min(lo + chunk, end)], lo):
+                res = step(i, E_list[-1], ui)
+                results.append(res)
+                if res.stalled:
+                    stall_interval = i
+                    stall_position = float(positions[i] + res.distance)
+                    break
+                E_list.append(res.E1)
+                t_list.append(t_list[-1] + res.dt)
+            if progress is not None:
+                progress(len(results) - lo)
+            if stall_interval is not None:
                 break
-            E_list.append(res.E1)
-            t_list.append(t_list[-1] + res.dt)
-        if progress is not None:
-            progress(len(results) - lo)
-        if stall_interval is not None:
+        if end == n:
             break
+        stop = route.stops[leg]
+        last = results[-1]
+        i = end - 1
+        if stall_interval is not None:
+            short = float(positions[end]) - stall_position  # type: ignore[operator]
+            if stall_interval != i or short > STOP_POSITION_TOL or not math.isfinite(last.dt):
+                break  # stalled before the stop: a stall like any other
+            stall_interval = stall_position = None  # came to rest within the tolerance
+            E_list.append(0.0)
+            t_list.append(t_list[-1] + last.dt)
+            v_arr = 0.0
+            stopped = True
+        else:
+            E1 = E_list[-1]
+            v_arr = math.sqrt(2.0 * E1)
+            slope = stepper.acceleration(i, forces[i], v_arr)  # dE/ds = dv/dt
+            stopped = E1 <= E_TOL or (slope < 0.0 and E1 <= -slope * STOP_POSITION_TOL)
+        arrival = t_list[-1]
+        departure = arrival
+        if stopped:
+            E_list[-1] = 0.0
+            departure = stop.departure_time(arrival)
+            arrival_speed[end] = v_arr
+        visits.append(StopVisit(stop, end, arrival, departure, stopped, v_arr))
+        t_list[-1] = departure  # the next interval starts at the departure
+        start = end
+    # t at a stop node is the arrival (the departure was the running clock)
+    for visit in visits:
+        if visit.node < len(t_list):
+            t_list[visit.node] = visit.arrival
     done = len(results)
     E = np.full(n + 1, np.nan)
     t = np.full(n + 1, np.nan)
@@ -475,7 +948,15 @@ def run_stepper(
     with np.errstate(invalid="ignore", divide="ignore"):
         eff = np.where(wheel > 0, wheel / battery, np.where(wheel < 0, battery / wheel, np.nan))
     excess = np.nan_to_num(v_hi - np.asarray(stepper.limits), nan=0.0)
+    if train_length:
+        _train_length_excess(stepper, forces, E, stall_interval, train_length, excess)
     over = excess > OVERSPEED_TOL
+    passes: tuple[TimingPass, ...] = ()
+    if route.timing_points:
+        passes = tuple(
+            TimingPass(p, k, float(t[k]), float(v[k]))
+            for p, k in zip(route.timing_points, route.timing_nodes, strict=True)
+        )
     return Trajectory(
         positions=positions,
         E=E,
@@ -494,4 +975,45 @@ def run_stepper(
         overspeed=bool(over.any()),
         overspeed_intervals=tuple(int(i) for i in np.flatnonzero(over)),
         overspeed_by=np.clip(excess, 0.0, None),
+        stops=tuple(visits),
+        timing_points=passes,
+        train_length=train_length or None,
+        stepper=stepper,
     )
+
+
+def _train_length_excess(
+    stepper: IntervalStepper,
+    forces: list[float],
+    E: np.ndarray,
+    stall_interval: int | None,
+    length: float,
+    excess: np.ndarray,
+) -> None:
+    """Raise ``excess`` [m/s] per interval to the overspeed against the limits of a train of
+    ``length`` (:meth:`Route.for_train_length`), exactly: each interval whose effective limit
+    is lower somewhere is replayed piece by piece on the effective route's intervals, from its
+    own start energy under its own force, and every piece's speeds are checked against its
+    limit."""
+    route = stepper.route
+    eff = route.for_train_length(length)
+    if eff is route or eff.n == route.n and (eff.speed_limits == route.speed_limits).all():
+        return
+    sub = _cached_stepper(eff, stepper.vehicle, None)
+    parent = np.searchsorted(route.positions, eff.positions[:-1] + NODE_TOL, side="right") - 1
+    own = np.asarray(stepper.limits)[parent]
+    lower = np.flatnonzero(np.asarray(sub.limits) < own)
+    reached = len(forces) if stall_interval is None else stall_interval + 1
+    for i in sorted({int(parent[j]) for j in lower}):
+        if i >= reached:
+            break
+        energy = float(E[i])
+        worst = -math.inf
+        for j in np.flatnonzero(parent == i):
+            res = sub.step(int(j), energy, forces[i])
+            v_top = math.sqrt(2.0 * max(energy, res.E1))
+            worst = max(worst, v_top - sub.limits[j])
+            if res.stalled:
+                break
+            energy = res.E1
+        excess[i] = max(excess[i], worst)

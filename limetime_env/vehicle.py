@@ -63,6 +63,8 @@ class Vehicle:
             environment's ``efficiency_map="auto"`` and the expert's. ``"thesis-table9"`` for
             the thesis vehicle, ``None`` (constant efficiencies) by default.
         description: Free text: source of the data and assumptions made.
+        length: Train length [m], where known (TTOBench ``length``): a speed limit holds
+            until the tail has left its section (SPEC §9, :meth:`Route.for_train_length`).
     """
 
     name: str
@@ -87,6 +89,7 @@ class Vehicle:
     comfort_weight: float = 0.0
     default_map: str | None = None
     description: str = field(default="", compare=False)
+    length: float | None = None
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -145,6 +148,7 @@ class Vehicle:
         )
         if self.default_map is not None:
             set_(self, "default_map", check.text("Vehicle.default_map", self.default_map))
+        set_(self, "length", check.optional_positive("Vehicle.length", self.length))
 
     # ------------------------------------------------------------------ derived quantities
     @property

@@ -56,8 +56,12 @@ Assumptions (each is also written into the result's ``description`` or ``metadat
 * **Davis r2** is kept as the file gives it, although some TTOBench r2 values are known to be
   doubled (SPEC §8); a file cannot reveal this.
 * **ETCS braking data** (trains and tracks) and the informative fields (``altitude``,
-  ``num seats``, ``num coaches``, ``length``) are ignored; so are unknown top-level keys, for
-  compatibility with later library versions.
+  ``num seats``, ``num coaches``) are ignored; so are unknown top-level keys, for
+  compatibility with later library versions. A train's ``length`` becomes
+  ``Vehicle.length`` (speed limits hold until the tail has passed, SPEC §9).
+* **Journeys** are honoured: stops and passing windows (SPEC §9,
+  :func:`~limetime_env.route.split_journey_points`). A track without a journey runs from its
+  first to its last stop without stopping.
 * **Trip time**: the ``trip_time`` argument; else the journey (latest arrival at the destination
   minus the earliest departure from the origin, lower bounds where no upper bound is given);
   else the placeholder ``length / (0.75 × length-weighted mean speed limit)``, recorded as

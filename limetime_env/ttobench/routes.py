@@ -9,7 +9,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from limetime_env.route import Route, Segment, TimingPoint
+from limetime_env.route import Route, Segment, Stop, TimingPoint, split_journey_points
 from limetime_env.ttobench.journeys import _journey_window, load_journey
 from limetime_env.ttobench.sources import _load, list_shipped
 from limetime_env.ttobench.tracks import EPS_POSITION, Track, load_track
@@ -37,11 +37,15 @@ def route_from_ttobench(
 ) -> Route:
     """A :class:`~limetime_env.route.Route` from a TTOBench track (and journey).
 
-    The trip runs from ``stops[from_stop]`` to ``stops[to_stop]`` without stopping in between;
-    the segments are the merged constant-property sections (package docstring). Journey timing
-    points between origin and destination (the departure at the origin, the arrival at the
-    destination, everything in between) become ``Route.timing_points`` with positions from the
-    origin and times from the departure.
+    Without a journey the trip runs from ``stops[from_stop]`` to ``stops[to_stop]`` without
+    stopping in between; the segments are the merged constant-property sections (package
+    docstring). With a journey, its timing points between origin and destination (positions
+    from the origin, times from the departure) are honoured (SPEC §9,
+    :func:`~limetime_env.route.split_journey_points`): each pair of stopping points inside the
+    trip becomes a :class:`~limetime_env.route.Stop` in ``Route.stops`` (arrival and departure
+    windows, the minimum dwell they imply), every passing point a ``Route.timing_points``
+    window, and the arrival at the destination a timing point at the end of the route; the
+    route has a node at each of them.
 
     A string ``track`` may end in ``[i-j]`` (the form of the route names) to select the stops.
     If ``track`` names a journey (a shipped journey id, or a journey dict or file) and
@@ -88,10 +92,14 @@ def route_from_ttobench(
     i, j = _stop_indices(trk, from_stop, to_stop)
     origin, dest = trk.stops[i], trk.stops[j]
     segments = _merge(trk, origin, dest)
-    points: tuple[TimingPoint, ...] = ()
+    points: list[TimingPoint] = []
+    stops: list[Stop] = []
     time_source = "trip_time argument"
     if jny is not None:
-        points, journey_time, journey_source = _journey_window(jny, trk, origin, dest)
+        raw, journey_time, journey_source = _journey_window(jny, trk, origin, dest)
+        points, stops = split_journey_points(
+            raw, dest - origin, where=f"{jny.source}: 'timing points'"
+        )
         if trip_time is None and journey_time is None:
             raise ValueError(
                 f"{jny.source}: {journey_source}, so it gives no trip time; a trip time is "
@@ -118,6 +126,7 @@ def route_from_ttobench(
         "origin_m": origin,
         "destination_m": dest,
         "passed_stops_m": [s - origin for s in trk.stops[i + 1 : j]],
+        "journey_stops_m": [s.position for s in stops],
         "has_gradients": trk.has_gradients,
         "has_curvatures": trk.has_curvatures,
         "has_tunnels": any(p < dest and p + n > origin for p, n, _ in trk.tunnels),
@@ -129,7 +138,14 @@ def route_from_ttobench(
     description = (
         f"TTOBench track {trk.id} ({trk.library_version}), stop {i} at {origin:g} m to stop {j} "
         f"at {dest:g} m ({dest - origin:g} m); trip time {float(trip_time):.6g} s from "
-        f"{time_source}" + ("" if jny is None else f"; journey {jny.id}") + "."
+        f"{time_source}"
+        + (
+            ""
+            if jny is None
+            else f"; journey {jny.id}: {len(stops)} intermediate stop(s), "
+            f"{len(points)} timing point(s)"
+        )
+        + "."
     )
     try:
         route = Route(
@@ -138,9 +154,10 @@ def route_from_ttobench(
             trip_time=trip_time,
             v_start=0.0 if v_start is None else v_start,
             v_end=0.0 if v_end is None else v_end,
-            timing_points=points,
+            timing_points=tuple(points),
             description=description,
             metadata=metadata,
+            stops=tuple(stops),
         )
         if max_interval is not None:
             route = route.split(max_interval)

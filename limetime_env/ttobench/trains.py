@@ -13,6 +13,7 @@ from limetime_env.ttobench.units import (
     _AREA,
     _FACTOR,
     _FORCE,
+    _LENGTH,
     _MASS,
     _POWER,
     _R1,
@@ -35,7 +36,8 @@ def vehicle_from_ttobench(train: str | Path | Mapping[str, Any]) -> Vehicle:
     ``rolling resistance r0/r1/r2`` → Davis ``r0/r1/r2``; ``efficiency traction`` /
     ``efficiency reg brake`` (optional, default 1.0) → ``traction/regen_efficiency``;
     ``tunnel resistance`` (optional; table of cross section and extra quadratic coefficient) →
-    ``tunnel_resistance``. The vehicle name is ``metadata.id``. ETCS braking data are ignored.
+    ``tunnel_resistance``; ``length`` (optional) → ``length`` [m]. The vehicle name is
+    ``metadata.id``. ETCS braking data are ignored.
 
     The r2 value is kept as given: some TTOBench r2 values are known to be doubled (SPEC §8),
     which cannot be detected from the file. An efficiency given as ≤ 1 under the unit "%" is
@@ -108,6 +110,7 @@ def vehicle_from_ttobench(train: str | Path | Mapping[str, Any]) -> Vehicle:
             max_acceleration=opt("max acceleration", _ACCEL, "positive"),
             max_deceleration=opt("max deceleration", _ACCEL, "positive"),
             tunnel_resistance=_tunnel_table(src),
+            length=opt("length", _LENGTH, "positive"),
             description=(
                 f"TTOBench train {meta['id']} ({src.file}, {meta['library version']}). "
                 + "; ".join(notes)

@@ -21,7 +21,7 @@ import pytest
 
 from limetime_env import ttobench as tb
 from limetime_env.constants import KMH
-from limetime_env.route import Route, resolve_route
+from limetime_env.route import Route, Stop, resolve_route
 from limetime_env.vehicle import Vehicle
 
 SHIPPED = Path(str(resources.files("limetime_env").joinpath("data/ttobench")))
@@ -173,8 +173,14 @@ def test_every_journey_imports_with_its_track(path: Path) -> None:
     track = path.parent.parent / "tracks" / f"{journey.associated_track}.json"
     route = tb.route_from_ttobench(track, path)
     assert route.metadata["journey_id"] == journey.id
-    assert route.timing_points[0].position == 0.0
+    # the journey is honoured: its arrival window at the end, a node at every point
     assert route.timing_points[-1].position == pytest.approx(route.length)
+    inner = [p for p in journey.points[1:-1]]
+    n_stop_points = sum(p.is_stop for p in inner)
+    assert len(route.stops) * 2 == n_stop_points
+    assert len(route.timing_points) == len(inner) - n_stop_points + 1
+    for p in (*route.timing_points, *route.stops):
+        assert route.positions[route.node_index(p.position)] == pytest.approx(p.position, abs=1e-6)
     assert tb.route_from_ttobench(path) == route  # the journey file alone finds its track
 
 
@@ -262,11 +268,16 @@ def test_st_gallen_wil_journey() -> None:
     assert route.trip_time == 1450.0
     assert route.length == pytest.approx(29_556.1)
     points = route.timing_points
-    assert [p.position for p in points] == pytest.approx([0, 12500, 15000, 15000, 20000, 29556.1])
-    assert points[1].earliest == 480.0 and points[1].latest == 540.0
-    assert points[1].v_min == pytest.approx(10 * KMH) and points[1].v_max is None
-    assert (points[3].earliest, points[3].v_max) == (800.0, 0.0)
-    assert points[4].v_min is None
+    assert [p.position for p in points] == pytest.approx([12500, 20000, 29556.1])
+    assert points[0].earliest == 480.0 and points[0].latest == 540.0
+    assert points[0].v_min == pytest.approx(10 * KMH) and points[0].v_max is None
+    assert (points[1].earliest, points[1].latest, points[1].v_min) == (1200.0, 1250.0, None)
+    assert (points[2].earliest, points[2].latest, points[2].v_max) == (1400.0, 1450.0, None)
+    # the two stopping points at 15 km are one stop: arrival 620–680 s, departure 800–840 s
+    (stop,) = route.stops
+    assert stop == Stop(15000.0, 120.0, 620.0, 680.0, 800.0, 840.0)
+    assert route.positions[route.stop_nodes[0]] == pytest.approx(15000.0, abs=1e-6)
+    assert route.metadata["journey_stops_m"] == [15000.0]
     assert route.metadata["journey_id"] == "CH_StGallen_Wil_Journey_01"
     assert route.metadata["trip_time_source"].startswith("journey: upper")
     assert resolve_route("ttobench:CH_StGallen_Wil_Journey_01") == route
@@ -283,17 +294,21 @@ def test_synthetic_journey_windows(
     whole = tb.route_from_ttobench(synthetic_track, synthetic_journey)
     assert whole.trip_time == 300.0  # only a lower bound at the end
     assert "lower time constraint" in whole.metadata["trip_time_source"]
-    assert len(whole.timing_points) == 5
+    assert [p.position for p in whole.timing_points] == [2000.0, 3000.0]
+    assert whole.stops == (Stop(1000.0, 30.0, 100.0, 130.0, 160.0, 200.0),)
     first = tb.route_from_ttobench(synthetic_track, synthetic_journey, 0, 1)
     assert first.trip_time == 130.0
-    assert [p.position for p in first.timing_points] == [0.0, 1000.0]  # arrival, not departure
+    assert first.stops == ()
+    # the arrival window at the destination, not the departure
+    assert [(p.position, p.earliest, p.latest) for p in first.timing_points] == [
+        (1000.0, 100.0, 130.0)
+    ]
     second = tb.route_from_ttobench(synthetic_track, synthetic_journey, 1, 2)
     assert second.trip_time == 140.0  # 300 − earliest departure 160
     points = second.timing_points
-    assert [p.position for p in points] == [0.0, 1000.0, 2000.0]
-    assert (points[0].earliest, points[0].latest) == (0.0, 40.0)
-    assert points[1].v_min == pytest.approx(30 * KMH) and points[1].earliest is None
-    assert points[2].earliest == 140.0 and points[2].latest is None
+    assert [p.position for p in points] == [1000.0, 2000.0]  # the departure is the time origin
+    assert points[0].v_min == pytest.approx(30 * KMH) and points[0].earliest is None
+    assert points[1].earliest == 140.0 and points[1].latest is None
     override = tb.route_from_ttobench(synthetic_track, synthetic_journey, 1, 2, trip_time=99)
     assert (
         override.trip_time == 99 and override.metadata["trip_time_source"] == "trip_time argument"
@@ -513,7 +528,8 @@ def test_journey_without_times_needs_trip_time(
     no_point = _mutated(synthetic_journey, "timing points/values/4/0", 2500)
     with pytest.raises(ValueError, match=r"no timing point at the destination.*trip time is need"):
         tb.route_from_ttobench(synthetic_track, no_point)
-    assert len(tb.route_from_ttobench(synthetic_track, no_point, trip_time=300).timing_points) == 5
+    route = tb.route_from_ttobench(synthetic_track, no_point, trip_time=300)
+    assert len(route.timing_points) == 1 and len(route.stops) == 2  # 2500 m: a stop
     moved = _mutated(synthetic_journey, "timing points/values/1/0", 900)
     moved = _mutated(moved, "timing points/values/2/0", 900)
     with pytest.raises(ValueError, match=r"no timing point at the origin stop \(1000 m\)"):
