@@ -1,14 +1,16 @@
 """Per-route data of ``LiMETIME-v0``, computed once when a route is set (construction or reset).
 
 A :class:`Course` holds the exact interval stepper of the route, the interval coefficients as
-Python tuples (the closed-form protection rule reads them without numpy), the speed bounds of
-:func:`limetime_env.envs.rules.end_bounds`, and the static observation table. Building one
-checks that the deadline is not below the route's minimum running time.
+Python tuples (the rules of :mod:`limetime_env.envs.rules` read them without numpy for one
+train) and, on first use, as numpy arrays (:class:`CourseArrays`, for many trains), the speed
+bounds of :func:`limetime_env.envs.rules.end_bounds`, and the static observation table.
+Building one checks that the deadline is not below the route's minimum running time.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -66,6 +68,35 @@ def check_deadline(route: Route, vehicle: Vehicle, t_min: float | None = None) -
     return t_min
 
 
+@dataclass(frozen=True)
+class CourseArrays:
+    """The per-interval data of a :class:`Course` as read-only float arrays, one entry per
+    interval (``positions``: per node; ``table``: the static observation table), so that the
+    data of many trains' intervals is one fancy index ``arrays.c0[i]`` away."""
+
+    c0: np.ndarray
+    c2: np.ndarray
+    eta: np.ndarray
+    phi: np.ndarray
+    lengths: np.ndarray
+    positions: np.ndarray
+    limits: np.ndarray
+    bounds: np.ndarray
+    targets: np.ndarray
+    triggers: np.ndarray
+    table: np.ndarray
+
+    @classmethod
+    def of(cls, course: Course) -> CourseArrays:
+        """The arrays of ``course`` (its own numbers, as float64; the table as float32)."""
+        values = {}
+        for name in cls.__dataclass_fields__:
+            arr = np.array(getattr(course, name), dtype=np.float32 if name == "table" else float)
+            arr.setflags(write=False)
+            values[name] = arr
+        return cls(**values)
+
+
 class Course:
     """Everything the environment needs about one route, precomputed.
 
@@ -87,7 +118,10 @@ class Course:
         v_start, v_end: Boundary speeds [m/s].
         minimum_running_time: Continuous-control minimum running time [s].
         table: Static observation table, ``(N + 1, dim)`` float32.
+        rows: The table's rows, one per node (a step copies one).
         rpm_per_speed: Motor speed per vehicle speed [rpm/(m/s)].
+        arrays: The per-interval data as numpy arrays (:class:`CourseArrays`, built on first
+            use).
     """
 
     __slots__ = (
@@ -114,7 +148,9 @@ class Course:
         "v_end",
         "minimum_running_time",
         "table",
+        "rows",
         "rpm_per_speed",
+        "_arrays",
     )
 
     def __init__(
@@ -159,6 +195,15 @@ class Course:
             route.trip_time,
             lookahead,
         )
+        self.rows = tuple(self.table)
+        self._arrays: CourseArrays | None = None
+
+    @property
+    def arrays(self) -> CourseArrays:
+        """The per-interval data as numpy arrays (computed once, on first use)."""
+        if self._arrays is None:
+            self._arrays = CourseArrays.of(self)
+        return self._arrays
 
 
 def prepare_course(

@@ -12,16 +12,28 @@ import numpy as np
 from gymnasium import spaces
 
 from limetime_env.efficiency_map import EfficiencyMap
-from limetime_env.envs import observation, rendering, rules
+from limetime_env.envs import config, observation, rendering, rules
+from limetime_env.envs.config import RESET_OPTIONS
 from limetime_env.envs.course import Course, RouteLike, prepare_course
-from limetime_env.envs.rules import FULL_BRAKE, LIMIT, MJ, NONE, SPEED_TOL, STOP, ForceEnvelope
+from limetime_env.envs.observation import write_dynamic, write_position
+from limetime_env.envs.rules import (
+    INTERVENTION_KINDS,
+    SPEED_TOL,
+    ForceEnvelope,
+    action_to_force,
+    costs,
+    efficiency,
+    protect,
+    terminate,
+    weigh,
+)
 from limetime_env.envs.sampler import RandomRouteSampler
-from limetime_env.physics import end_energy
 from limetime_env.route import Route
 from limetime_env.vehicle import Vehicle
 
-RESET_OPTIONS = ("route", "interval", "speed", "time_used", "previous_force")
-"""Keys accepted in ``reset(options=...)``."""
+__all__ = ["COURSE_CACHE_SIZE", "RESET_OPTIONS", "LiMETIMEEnv"]
+
+_INF = math.inf
 
 COURSE_CACHE_SIZE = 16
 """Routes given through ``reset(options={"route": ...})`` whose precomputed data is kept."""
@@ -211,22 +223,11 @@ class LiMETIMEEnv(gym.Env[np.ndarray, np.ndarray]):
                 f"got {render_mode!r}"
             )
         self.render_mode = render_mode
-        self.vehicle = _vehicle(vehicle)
-        self.efficiency_map = _efficiency_map(efficiency_map, self.vehicle)
+        self.vehicle = config.resolve_vehicle(vehicle)
+        self.efficiency_map = config.resolve_efficiency_map(efficiency_map, self.vehicle)
         self.reward_weights = rules.reward_weights(reward_weights)
-        if isinstance(lookahead, bool) or not isinstance(lookahead, int | np.integer):
-            raise ValueError(f"lookahead must be an integer >= 0, got {lookahead!r}")
-        if lookahead < 0:
-            raise ValueError(f"lookahead must be an integer >= 0, got {lookahead!r}")
-        self.lookahead = int(lookahead)
-        if max_interval_length is not None:
-            max_interval_length = float(max_interval_length)
-            if not (math.isfinite(max_interval_length) and max_interval_length > 0):
-                raise ValueError(
-                    f"max_interval_length must be a length > 0 m or None, got "
-                    f"{max_interval_length!r}"
-                )
-        self.max_interval_length = max_interval_length
+        self.lookahead = config.count("lookahead", lookahead, minimum=0)
+        self.max_interval_length = config.interval_length(max_interval_length)
         self._envelope = ForceEnvelope.of(self.vehicle)
         self._comfort_weight = self.vehicle.comfort_weight
         self._v_max = self.vehicle.max_speed
@@ -243,7 +244,19 @@ class LiMETIMEEnv(gym.Env[np.ndarray, np.ndarray]):
         else:
             self._fixed = self._prepare(route)
         self._course: Course | None = self._fixed
+        if self._fixed is not None:
+            self._fixed_start = self._fixed.rows[0].copy()
+            write_dynamic(
+                self._fixed_start,
+                self._fixed.v_start,
+                0.0,
+                0.0,
+                self._v_max,
+                self._fixed.trip_time,
+                self._envelope,
+            )
         self._renderer = rendering.Renderer()
+        self._history: list[tuple[float, float]] | None = None  # (s, v) per node, to render
         self._done = True
 
     # ------------------------------------------------------------------ public helpers
@@ -270,6 +283,147 @@ class LiMETIMEEnv(gym.Env[np.ndarray, np.ndarray]):
     ) -> tuple[np.ndarray, dict[str, Any]]:
         """Start a trip (see Starting State); returns the observation and the state info."""
         super().reset(seed=seed)
+        if options is None and self._fixed is not None:  # the default start: always the same
+            course, i0, v0, t0, u_prev = self._fixed, 0, self._fixed.v_start, 0.0, None
+            obs = self._fixed_start.copy()
+        else:
+            course, i0, v0, t0, u_prev = self._start(options)
+            obs = course.rows[i0].copy()
+            write_dynamic(obs, v0, t0, u_prev or 0.0, self._v_max, course.trip_time, self._envelope)
+        self._course = course
+        self._i, self._v, self._E, self._t, self._u_prev = i0, v0, 0.5 * v0 * v0, t0, u_prev
+        self._battery = self._wheel = 0.0
+        self._done = False
+        self._status = "running"
+        s0 = course.positions[i0]
+        self._history = None if self.render_mode is None else [(s0, v0)]
+        info = {
+            "interval": i0,
+            "position": s0,
+            "E": self._E,
+            "v": v0,
+            "t": t0,
+            "u": u_prev or 0.0,
+            "battery_energy": 0.0,
+            "wheel_energy": 0.0,
+            "trip_time": course.trip_time,
+            "minimum_running_time": course.minimum_running_time,
+            "route": course.route,
+        }
+        return obs, info
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """Drive one control interval (see Transition Dynamics and Reward)."""
+        if self._done:
+            raise RuntimeError("the episode has ended (or never started): call reset() first")
+        a = _action_value(action)
+        c: Course = self._course  # type: ignore[assignment]
+        env = self._envelope
+        i, E0, v0, u_prev = self._i, self._E, self._v, self._u_prev
+        # Act: the requested force, and the force the protection lets through (rules 1, 2).
+        u_req = action_to_force(a, v0, env)
+        u, code = protect(c, i, E0, u_req, v0, env)
+        # Simulate: the exact step (the simulator's, the one source of truth for the dynamics).
+        E1, dt, dist, stalled, wheel, battery, _, torque = c.stepper.step(i, E0, u)
+        terminated, stalled, arrived = terminate(c, i, stalled, dist)
+        t1 = self._t + (dt if dt < _INF else 0.0)
+        s1 = c.positions[i] + dist
+        v1 = math.sqrt(2.0 * E1)
+        # Costs and reward.
+        cost = costs(
+            c, i, u, u_req, code, u_prev, self._comfort_weight, battery, dist, E1, v1, t1, s1,
+            stalled, terminated,
+        )  # fmt: skip
+        rewards, reward = weigh(cost, self._weights)
+        # The new state.
+        i1 = i if stalled else i + 1
+        self._i, self._E, self._v, self._t, self._u_prev = i1, E1, v1, t1, u
+        self._battery += battery
+        self._wheel += wheel
+        if self._history is not None:
+            self._history.append((s1, v1))
+        if terminated:
+            self._done = True
+            self._status = "stalled" if stalled else ("overrun" if cost["overrun"] else "arrived")
+        # Observe.
+        obs = c.rows[i1].copy()
+        write_dynamic(obs, v1, t1, u, self._v_max, c.trip_time, env)
+        if stalled:
+            write_position(obs, s1, c.length)
+        # Info.
+        k_rpm = c.rpm_per_speed
+        info = {
+            "interval": i1,
+            "position": s1,
+            "E": E1,
+            "v": v1,
+            "t": t1,
+            "dt": dt,
+            "u": u,
+            "u_requested": u_req,
+            "intervention": u - u_req,
+            "intervention_kind": INTERVENTION_KINDS[code],
+            "torque": torque,
+            "rpm": (v0 * k_rpm, v1 * k_rpm) if v0 <= v1 else (v1 * k_rpm, v0 * k_rpm),
+            "efficiency": efficiency(wheel, battery),
+            "interval_battery_energy": battery,
+            "interval_wheel_energy": wheel,
+            "battery_energy": self._battery,
+            "wheel_energy": self._wheel,
+            "overspeed": cost["overspeed"],
+            "overrun": cost["overrun"],
+            "stalled": stalled,
+            "arrived": arrived,
+            "arrival_time": t1 if arrived else None,
+            "lateness": cost["lateness"],
+            "rewards": rewards,
+            "costs": cost,
+        }
+        return obs, reward, terminated, False, info
+
+    def render(self) -> str | np.ndarray | None:
+        """The current frame: text (``"ansi"``) or a ``(360, 640, 3)`` uint8 image."""
+        if self.render_mode is None:
+            gym.logger.warn(
+                "render() called without a render_mode; pass render_mode='rgb_array' or "
+                "'ansi' to the constructor (gym.make(..., render_mode=...))"
+            )
+            return None
+        c = self._course
+        if c is None:
+            raise RuntimeError("nothing to render before the first reset()")
+        history = self._history or [(c.positions[0], c.v_start)]
+        state = rendering.RenderState(
+            route_name=c.route.name,
+            positions=c.positions,
+            limits=c.limits,
+            v_end=c.v_end,
+            trip_time=c.trip_time,
+            history_s=tuple(s for s, _ in history),
+            history_v=tuple(v for _, v in history),
+            interval=getattr(self, "_i", 0),
+            t=getattr(self, "_t", 0.0),
+            u=getattr(self, "_u_prev", None) or 0.0,
+            battery=getattr(self, "_battery", 0.0),
+            status=getattr(self, "_status", "running"),
+        )
+        if self.render_mode == "ansi":
+            return rendering.ansi(state)
+        return self._renderer.rgb_array(state)
+
+    def close(self) -> None:
+        """Release the figure of ``rgb_array`` rendering."""
+        self._renderer.close()
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state["_renderer"] = rendering.Renderer()  # a matplotlib figure does not pickle
+        return state
+
+    # ------------------------------------------------------------------ internals
+    def _start(self, options: Any) -> tuple[Course, int, float, float, float | None]:
+        """The course and start state ``(course, i0, v0, t0, u_prev)`` of ``reset(options)``,
+        each option checked."""
         if options is not None and not isinstance(options, Mapping):
             raise TypeError(
                 f"reset options must be a dict or None, got {type(options).__name__}; valid "
@@ -308,211 +462,7 @@ class LiMETIMEEnv(gym.Env[np.ndarray, np.ndarray]):
                     f"previous_force must be in [{-env.max_brake:g}, {env.max_traction:g}] N "
                     f"(vehicle {self.vehicle.name!r}), got {u_prev!r}"
                 )
-        self._course = course
-        self._i, self._v, self._E, self._t = i0, v0, 0.5 * v0 * v0, t0
-        self._u_prev: float | None = u_prev
-        self._battery = self._wheel = 0.0
-        self._done = False
-        self._status = "running"
-        s0 = course.positions[i0]
-        self._hist_s, self._hist_v = [s0], [v0]
-        obs = course.table[i0].copy()
-        observation.write_dynamic(
-            obs, v0, t0, u_prev or 0.0, self._v_max, course.trip_time, self._envelope
-        )
-        info = {
-            "interval": i0,
-            "position": s0,
-            "E": self._E,
-            "v": v0,
-            "t": t0,
-            "u": u_prev or 0.0,
-            "battery_energy": 0.0,
-            "wheel_energy": 0.0,
-            "trip_time": course.trip_time,
-            "minimum_running_time": course.minimum_running_time,
-            "route": course.route,
-        }
-        return obs, info
-
-    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        """Drive one control interval (see Transition Dynamics and Reward)."""
-        if self._done:
-            raise RuntimeError("the episode has ended (or never started): call reset() first")
-        a = _action_value(action)
-        c: Course = self._course  # type: ignore[assignment]
-        env = self._envelope
-        i, E0, v0 = self._i, self._E, self._v
-        f_brake = env.braking(v0)
-        u_req = a * env.traction(v0) if a >= 0.0 else a * f_brake
-        if c.closed_form and (
-            end_energy(E0, u_req, c.c0[i], c.m_rho, c.eta[i], c.phi[i]) <= c.triggers[i]
-        ):
-            u, kind = u_req, NONE  # the fast path of rule 1/2: no intervention needed
-        else:
-            u, kind = self._protect(c, i, E0, u_req, -f_brake)
-        # The exact step (the simulator's, the one source of truth for the dynamics).
-        E1, dt, dist, stalled, wheel, battery, _, torque = c.stepper.step(i, E0, u)
-        last = i == c.last
-        if stalled and last and c.lengths[i] - dist <= rules.STOP_SHORT_TOL:
-            stalled = False  # halted within 1 cm of the stopping point: arrived
-        t1 = self._t + (dt if dt < math.inf else 0.0)
-        s1 = c.positions[i] + dist
-        v1 = math.sqrt(2.0 * E1)
-        arrived = last and not stalled
-        w_energy, w_comfort, w_late, w_interv, w_over, w_stall, w_overrun = self._weights
-        u_prev = self._u_prev
-        c_energy = battery / MJ
-        c_comfort = rules.comfort_cost(u, u_prev, self._comfort_weight)
-        c_late = c_interv = c_over = c_stall = c_overrun = 0.0
-        if kind:
-            c_interv = abs(u - u_req) * dist / MJ
-            if kind == FULL_BRAKE:
-                excess = v1 - (c.limits[i] if last else c.bounds[i])
-                c_over = excess if excess > SPEED_TOL else 0.0
-                if last and E1 > c.triggers[i]:
-                    c_overrun = v1 - c.v_end
-        if stalled or arrived:
-            c_late = rules.lateness(t1, c.trip_time)
-            if stalled:
-                c_stall = rules.stall_cost(c.length - s1)
-            self._done = True
-            self._status = "stalled" if stalled else ("overrun" if c_overrun else "arrived")
-        rewards = {
-            "energy": 0.0 - w_energy * c_energy,
-            "comfort": 0.0 - w_comfort * c_comfort,
-            "lateness": 0.0 - w_late * c_late,
-            "intervention": 0.0 - w_interv * c_interv,
-            "overspeed": 0.0 - w_over * c_over,
-            "stall": 0.0 - w_stall * c_stall,
-            "overrun": 0.0 - w_overrun * c_overrun,
-        }
-        reward = (
-            rewards["energy"]
-            + rewards["comfort"]
-            + rewards["lateness"]
-            + rewards["intervention"]
-            + rewards["overspeed"]
-            + rewards["stall"]
-            + rewards["overrun"]
-        )
-        costs = {
-            "energy": c_energy,
-            "comfort": c_comfort,
-            "lateness": c_late,
-            "intervention": c_interv,
-            "overspeed": c_over,
-            "stall": c_stall,
-            "overrun": c_overrun,
-        }
-        self._battery += battery
-        self._wheel += wheel
-        i1 = i if stalled else i + 1
-        self._i, self._E, self._v, self._t, self._u_prev = i1, E1, v1, t1, u
-        self._hist_s.append(s1)
-        self._hist_v.append(v1)
-        obs = c.table[i1].copy()
-        observation.write_dynamic(obs, v1, t1, u, self._v_max, c.trip_time, env)
-        if stalled:
-            obs[observation.DISTANCE_DONE] = s1 / c.length
-            obs[observation.DISTANCE_LEFT] = (c.length - s1) / c.length
-        k_rpm = c.rpm_per_speed
-        info = {
-            "interval": i1,
-            "position": s1,
-            "E": E1,
-            "v": v1,
-            "t": t1,
-            "dt": dt,
-            "u": u,
-            "u_requested": u_req,
-            "intervention": u - u_req,
-            "intervention_kind": kind,
-            "torque": torque,
-            "rpm": (v0 * k_rpm, v1 * k_rpm) if v0 <= v1 else (v1 * k_rpm, v0 * k_rpm),
-            "efficiency": wheel / battery
-            if wheel > 0.0
-            else (battery / wheel if wheel < 0.0 else None),
-            "interval_battery_energy": battery,
-            "interval_wheel_energy": wheel,
-            "battery_energy": self._battery,
-            "wheel_energy": self._wheel,
-            "overspeed": c_over,
-            "overrun": c_overrun,
-            "stalled": stalled,
-            "arrived": arrived,
-            "arrival_time": t1 if arrived else None,
-            "lateness": c_late,
-            "rewards": rewards,
-            "costs": costs,
-        }
-        return obs, reward, self._done, False, info
-
-    def render(self) -> str | np.ndarray | None:
-        """The current frame: text (``"ansi"``) or a ``(360, 640, 3)`` uint8 image."""
-        if self.render_mode is None:
-            gym.logger.warn(
-                "render() called without a render_mode; pass render_mode='rgb_array' or "
-                "'ansi' to the constructor (gym.make(..., render_mode=...))"
-            )
-            return None
-        c = self._course
-        if c is None:
-            raise RuntimeError("nothing to render before the first reset()")
-        hist_s = getattr(self, "_hist_s", [c.positions[0]])
-        hist_v = getattr(self, "_hist_v", [c.v_start])
-        state = rendering.RenderState(
-            route_name=c.route.name,
-            positions=c.positions,
-            limits=c.limits,
-            v_end=c.v_end,
-            trip_time=c.trip_time,
-            history_s=tuple(hist_s),
-            history_v=tuple(hist_v),
-            interval=getattr(self, "_i", 0),
-            t=getattr(self, "_t", 0.0),
-            u=getattr(self, "_u_prev", None) or 0.0,
-            battery=getattr(self, "_battery", 0.0),
-            status=getattr(self, "_status", "running"),
-        )
-        if self.render_mode == "ansi":
-            return rendering.ansi(state)
-        return self._renderer.rgb_array(state)
-
-    def close(self) -> None:
-        """Release the figure of ``rgb_array`` rendering."""
-        self._renderer.close()
-
-    def __getstate__(self) -> dict[str, Any]:
-        state = self.__dict__.copy()
-        state["_renderer"] = rendering.Renderer()  # a matplotlib figure does not pickle
-        return state
-
-    # ------------------------------------------------------------------ internals
-    def _protect(self, c: Course, i: int, E0: float, u_req: float, u_floor: float) -> tuple:
-        """The force applied for ``u_req`` and the intervention kind (rules 1 and 2)."""
-        trigger = c.triggers[i]
-        if c.closed_form:
-            if end_energy(E0, u_req, c.c0[i], c.m_rho, c.eta[i], c.phi[i]) <= trigger:
-                return u_req, NONE
-            u = c.coefficients.force_to(i, E0, c.targets[i])
-        else:
-            step = c.stepper.step
-            res = step(i, E0, u_req)
-            if res.stalled or res.E1 <= trigger:
-                return u_req, NONE
-            floor = step(i, E0, u_floor)
-            if not floor.stalled and floor.E1 > trigger:
-                return u_floor, FULL_BRAKE
-
-            def end_state(u: float) -> tuple[float, bool]:
-                r = step(i, E0, u)
-                return r.E1, r.stalled
-
-            u = rules.bracket_force(end_state, u_floor, u_req, c.targets[i], trigger)
-        if u < u_floor:
-            return u_floor, FULL_BRAKE
-        return u, (STOP if i == c.n - 1 else LIMIT)
+        return course, i0, v0, t0, u_prev
 
     def _prepare(self, route: RouteLike, t_min: float | None = None) -> Course:
         return prepare_course(
@@ -550,38 +500,17 @@ class LiMETIMEEnv(gym.Env[np.ndarray, np.ndarray]):
         return self._prepare(route, t_min)
 
 
-def _vehicle(vehicle: Vehicle | str) -> Vehicle:
-    if isinstance(vehicle, Vehicle):
-        return vehicle
-    if isinstance(vehicle, str):
-        return Vehicle.preset(vehicle)
-    raise ValueError(f"vehicle must be a Vehicle or a preset name, got {vehicle!r}")
-
-
-def _efficiency_map(
-    efficiency_map: EfficiencyMap | str | Path | None, vehicle: Vehicle
-) -> EfficiencyMap | None:
-    if efficiency_map is None or isinstance(efficiency_map, EfficiencyMap):
-        return efficiency_map
-    if isinstance(efficiency_map, str) and efficiency_map == "auto":
-        return None if vehicle.default_map is None else EfficiencyMap.load(vehicle.default_map)
-    if isinstance(efficiency_map, str | Path):
-        return EfficiencyMap.load(efficiency_map)
-    raise ValueError(
-        f"efficiency_map must be an EfficiencyMap, a preset name, a CSV path, 'auto' or None, "
-        f"got {efficiency_map!r}"
-    )
-
-
 def _action_value(action: Any) -> float:
     """The action as a float clipped to [−1, 1]; NaN or infinite raise ``ValueError``."""
     try:
         a = float(action.item()) if type(action) is np.ndarray else float(np.asarray(action).item())
     except (TypeError, ValueError):
         raise ValueError(f"action must be a single number (shape (1,)), got {action!r}") from None
+    if -1.0 <= a <= 1.0:
+        return a
     if not math.isfinite(a):
         raise ValueError(f"action must be finite, got {action!r}")
-    return -1.0 if a < -1.0 else (1.0 if a > 1.0 else a)
+    return -1.0 if a < -1.0 else 1.0
 
 
 def _number(name: str, value: Any) -> float:

@@ -30,7 +30,9 @@ The remaining clips (the static table, the force fraction) only guard against ro
 
 from __future__ import annotations
 
+import struct
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -66,6 +68,10 @@ SPEED, TIME_USED, TIME_LEFT, PREVIOUS_FORCE = 0, 1, 2, 3
 DISTANCE_DONE, DISTANCE_LEFT = 4, 5
 N_FIXED = 12
 """Entries before the lookahead block."""
+
+_PACK_DYNAMIC = struct.Struct("=4f").pack_into
+"""Writes the four dynamic entries (float32, indices 0–3) into one observation at once."""
+assert (SPEED, TIME_USED, TIME_LEFT, PREVIOUS_FORCE) == (0, 1, 2, 3)
 
 FIXED_FEATURES = (
     Feature(
@@ -190,17 +196,21 @@ def static_table(
 
 def write_dynamic(
     obs: np.ndarray,
-    v: float,
-    t: float,
-    u_prev: float,
+    v: Any,
+    t: Any,
+    u_prev: Any,
     v_max: float,
     trip_time: float,
     envelope: ForceEnvelope,
 ) -> None:
     """Write speed, time used, time left and previous force into ``obs`` (in place).
 
+    ``min(v / v_max, 2)``, ``min(t / T, 2)``, ``max(1 − t / T, −1)`` and the force fraction
+    (:func:`~limetime_env.envs.rules.force_fraction`). One train: ``obs`` a row and floats;
+    many trains: ``obs`` of shape ``(N, dim)`` and arrays of ``N`` values.
+
     Args:
-        obs: A row of the static table (a copy), modified in place.
+        obs: A row of the static table (a copy), or rows of it, modified in place.
         v: Speed [m/s].
         t: Time since departure [s].
         u_prev: Force of the previous interval [N] (0 if none).
@@ -208,10 +218,43 @@ def write_dynamic(
         trip_time: Deadline T [s].
         envelope: Force envelope (for the force fraction).
     """
-    x = v / v_max
-    obs[SPEED] = x if x < SPEED_CLIP else SPEED_CLIP
-    x = t / trip_time
-    obs[TIME_USED] = x if x < TIME_CLIP else TIME_CLIP
-    x = 1.0 - x
-    obs[TIME_LEFT] = x if x > -1.0 else -1.0
-    obs[PREVIOUS_FORCE] = force_fraction(u_prev, envelope)
+    if type(v) is np.ndarray:
+        x = t / trip_time
+        obs[:, : PREVIOUS_FORCE + 1] = np.array(
+            [
+                np.minimum(v / v_max, SPEED_CLIP),
+                np.minimum(x, TIME_CLIP),
+                np.maximum(1.0 - x, -1.0),
+                force_fraction(u_prev, envelope),
+            ]
+        ).T
+        return
+    speed = v / v_max
+    used = t / trip_time
+    left = 1.0 - used
+    _PACK_DYNAMIC(
+        obs,  # type: ignore[arg-type]  # an ndarray is a buffer; numpy's stubs do not say so
+        0,
+        speed if speed < SPEED_CLIP else SPEED_CLIP,
+        used if used < TIME_CLIP else TIME_CLIP,
+        left if left > -1.0 else -1.0,
+        force_fraction(u_prev, envelope),
+    )
+
+
+def write_position(obs: np.ndarray, s: Any, length: float, trains: Any = None) -> None:
+    """Write distance done ``s / L`` and left ``(L − s) / L`` into ``obs`` (in place), for a
+    train that stopped at ``s`` [m] inside an interval (the table holds the node values).
+
+    Args:
+        obs: One observation, or ``(N, dim)`` observations.
+        s: Position [m] (float, or an array of ``N``).
+        length: Route length L [m].
+        trains: With many trains, the indices of the rows to write (``s`` is indexed alike).
+    """
+    if trains is None:
+        obs[DISTANCE_DONE] = s / length
+        obs[DISTANCE_LEFT] = (length - s) / length
+        return
+    obs[trains, DISTANCE_DONE] = s[trains] / length
+    obs[trains, DISTANCE_LEFT] = (length - s[trains]) / length

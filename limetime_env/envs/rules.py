@@ -1,10 +1,21 @@
-"""Decision rules of ``LiMETIME-v0`` as pure scalar functions.
+"""Decision rules of ``LiMETIME-v0``: the one place that states them, for one train or many.
 
-Everything the environment decides between the agent's action and the exact interval step is
-here, one small function per rule, on Python floats (no numpy on the hot path): the force
-envelope, action ↔ force, the train-protection rule (speed limit and final stop), and the cost
-terms of the reward. The native vector environment mirrors these functions with numpy, so each
-docstring states the rule as an equation.
+Everything the environment decides around the exact interval step is here, one small pure
+function per rule: the force envelope, action ↔ force (:func:`action_to_force`), the
+train-protection rule (:func:`protect`: speed limit and final stop), the end of an episode
+(:func:`terminate`), the cost terms (:func:`costs`) and their weighting into the reward
+(:func:`weigh`), and the info keys a step reports.
+:class:`~limetime_env.envs.limetime_env.LiMETIMEEnv` and
+:class:`~limetime_env.envs.vector.LiMETIMEVectorEnv` both call them; neither states a rule
+itself.
+
+The rules of a step (:func:`action_to_force`, :func:`protect`, :func:`terminate`,
+:func:`costs` and its terms, :func:`weigh`, :func:`efficiency`, the envelope) take Python
+floats (one train: plain arithmetic, no numpy on the hot path) or numpy arrays with one entry
+per train (the same equations, evaluated elementwise), as Gymnasium's functional environments
+do; a docstring states its rule once, as an equation, for both. Per-route data comes from a
+:class:`~limetime_env.envs.course.Course` (its tuples for one train,
+:attr:`~limetime_env.envs.course.Course.arrays` for many).
 
 Notation (SI units): interval ``i`` of length ``Δs`` [m], entered with kinetic energy per unit
 mass ``E0 = v0²/2`` [J/kg]; ``u`` the force [N] (traction > 0, braking < 0), constant over the
@@ -14,15 +25,24 @@ interval; ``E1(u)`` the end energy of the exact step, non-decreasing in ``u``.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
 
 from limetime_env.constants import COMFORT_LAMBDA as COMFORT_LAMBDA
 from limetime_env.constants import MJ as _MJ
 from limetime_env.dynamics import E_TOL
-from limetime_env.physics import eta, force_to, phi
+from limetime_env.physics import end_energy, eta, force_to, phi
 from limetime_env.simulator import OVERSPEED_TOL, force_root
 from limetime_env.vehicle import Vehicle
+
+if TYPE_CHECKING:
+    from limetime_env.envs.course import Course
+
+_ARRAY = np.ndarray
+"""The type that selects the many-trains form of a rule (anything else is one train)."""
 
 SPEED_TOL = OVERSPEED_TOL
 """Speeds up to this much [m/s] above a bound are rounding (the simulator's overspeed rule)."""
@@ -110,7 +130,10 @@ def reward_weights(overrides: Mapping[str, float] | None) -> dict[str, float]:
 # ---------------------------------------------------------------------------- force envelope
 @dataclass(frozen=True)
 class ForceEnvelope:
-    """The forces a vehicle can apply at a given speed, as plain floats.
+    """The forces a vehicle can apply at a given speed.
+
+    :meth:`traction` and :meth:`braking` take a speed as a float or as an array (one per
+    train).
 
     Attributes:
         max_traction: Traction force limit u_max [N].
@@ -151,25 +174,49 @@ class ForceEnvelope:
         """Total braking force limit (electric + friction) [N], positive."""
         return self.max_regen + self.friction
 
-    def traction(self, v: float) -> float:
-        """Available traction force at speed ``v``: ``min(u_max, P/v)`` (``u_max`` at rest)."""
+    def traction(self, v: Any) -> Any:
+        """Available traction force at speed ``v``: ``min(u_max, P/v)`` (``u_max`` at rest).
+
+        For an array of speeds an array, or the float ``u_max`` (it broadcasts) when there is
+        no power limit.
+        """
+        if type(v) is _ARRAY:
+            if not math.isfinite(self.traction_power):
+                return self.max_traction
+            with np.errstate(divide="ignore"):
+                limited = np.minimum(self.max_traction, self.traction_power / v)
+            return np.where(v > 0.0, limited, self.max_traction)
         if v <= 0.0:
             return self.max_traction
-        return min(self.max_traction, self.traction_power / v)
+        limited = self.traction_power / v
+        return limited if limited < self.max_traction else self.max_traction
 
-    def braking(self, v: float) -> float:
+    def braking(self, v: Any) -> Any:
         """Available total braking force at speed ``v``, positive:
-        ``min(F_regen, P_regen/v) + F_friction``."""
+        ``min(F_regen, P_regen/v) + F_friction``.
+
+        For an array of speeds an array, or a float (it broadcasts) when there is no power
+        limit.
+        """
+        if type(v) is _ARRAY:
+            if not math.isfinite(self.regen_power):
+                return self.max_regen + self.friction
+            with np.errstate(divide="ignore"):
+                limited = np.minimum(self.max_regen, self.regen_power / v)
+            return np.where(v > 0.0, limited, self.max_regen) + self.friction
         if v <= 0.0:
             return self.max_regen + self.friction
-        return min(self.max_regen, self.regen_power / v) + self.friction
+        limited = self.regen_power / v
+        return (limited if limited < self.max_regen else self.max_regen) + self.friction
 
 
-def action_to_force(a: float, v: float, envelope: ForceEnvelope) -> float:
-    """Force [N] of action ``a ∈ [−1, 1]`` at speed ``v``.
+def action_to_force(a: Any, v: Any, envelope: ForceEnvelope) -> Any:
+    """Force [N] of action ``a ∈ [−1, 1]`` at speed ``v`` (floats, or arrays of one shape).
 
     ``u = a · traction(v)`` for ``a ≥ 0`` and ``u = a · braking(v)`` for ``a < 0``.
     """
+    if type(a) is _ARRAY:
+        return a * np.where(a >= 0.0, envelope.traction(v), envelope.braking(v))
     return a * envelope.traction(v) if a >= 0.0 else a * envelope.braking(v)
 
 
@@ -187,14 +234,24 @@ def force_to_action(u: float, v: float, envelope: ForceEnvelope | Vehicle) -> fl
     return u / envelope.braking(v)
 
 
-def force_fraction(u: float, envelope: ForceEnvelope) -> float:
+def force_fraction(u: Any, envelope: ForceEnvelope) -> Any:
     """``u`` as a fraction of the vehicle's absolute limits, in ``[−1, 1]``:
     ``u / u_max`` in traction, ``u / (F_regen + F_friction)`` when braking."""
+    if type(u) is _ARRAY:
+        x = np.where(u >= 0.0, u / envelope.max_traction, u / envelope.max_brake)
+        return np.minimum(np.maximum(x, -1.0), 1.0)
     x = u / envelope.max_traction if u >= 0.0 else u / envelope.max_brake
     return -1.0 if x < -1.0 else (1.0 if x > 1.0 else x)
 
 
 # ---------------------------------------------------------------------------- protection
+KEEP, SPEED_LIMIT, FINAL_STOP, FULL_BRAKING = 0, 1, 2, 3
+"""Intervention codes returned by :func:`protect` (ints, or int arrays for many trains)."""
+
+INTERVENTION_KINDS = (NONE, LIMIT, STOP, FULL_BRAKE)
+"""``info["intervention_kind"]`` by intervention code."""
+
+
 def end_bounds(
     limits: tuple[float, ...], v_end: float
 ) -> tuple[tuple[float, ...], tuple[float, ...]]:
@@ -216,6 +273,93 @@ def end_bounds(
         max(e + E_TOL, 0.5 * (s + SPEED_TOL) ** 2) for e, s in zip(targets, speeds, strict=True)
     )
     return targets, triggers
+
+
+def protect(
+    course: Course, i: Any, E0: Any, u_req: Any, v0: Any, envelope: ForceEnvelope
+) -> tuple[Any, Any]:
+    """The force applied for the requested force ``u_req`` and the intervention code.
+
+    With the trigger ``Ẽ_i`` and the target ``Ē_i`` of :func:`end_bounds` and full braking
+    ``u_floor = −braking(v0)``:
+
+    * ``E1(u_req) ≤ Ẽ_i`` (or, for general vehicles, the train stalls under ``u_req``):
+      ``u_req``, :data:`KEEP`;
+    * else the force ``u*`` with ``E1(u*) = Ē_i``: closed form ``c0 + mρ ((Ē − E0)/φ − η E0)``
+      (:meth:`~limetime_env.physics.IntervalCoefficients.force_to`), or a bracketed root of
+      the exact step (:func:`bracket_force`) for general vehicles; :data:`FINAL_STOP` in the
+      last interval, else :data:`SPEED_LIMIT`;
+    * ``u_floor`` and :data:`FULL_BRAKING` where ``u* < u_floor`` (general vehicles: where
+      even full braking ends above ``Ẽ_i``).
+
+    Args:
+        course: The route's precomputed data.
+        i: Interval index (an int, or an int array with one entry per train).
+        E0: Start energy [J/kg] (float or array).
+        u_req: Requested force [N] (float or array).
+        v0: Start speed [m/s] (float or array), for the braking limit.
+        envelope: The vehicle's force envelope.
+
+    Returns:
+        ``(u, code)``: applied force [N] and intervention code (arrays for arrays).
+    """
+    if type(E0) is _ARRAY:
+        return _protect_trains(course, i, E0, u_req, v0, envelope)
+    trigger = course.triggers[i]
+    if course.closed_form:
+        if end_energy(E0, u_req, course.c0[i], course.m_rho, course.eta[i], course.phi[i]) <= (
+            trigger
+        ):
+            return u_req, KEEP
+        u_floor = -envelope.braking(v0)
+        u = course.coefficients.force_to(i, E0, course.targets[i])
+    else:
+        step = course.stepper.step
+        res = step(i, E0, u_req)
+        if res.stalled or res.E1 <= trigger:
+            return u_req, KEEP
+        u_floor = -envelope.braking(v0)
+        floor = step(i, E0, u_floor)
+        if not floor.stalled and floor.E1 > trigger:
+            return u_floor, FULL_BRAKING
+
+        def end_state(u: float) -> tuple[float, bool]:
+            r = step(i, E0, u)
+            return r.E1, r.stalled
+
+        u = bracket_force(end_state, u_floor, u_req, course.targets[i], trigger)
+    if u < u_floor:
+        return u_floor, FULL_BRAKING
+    return u, (FINAL_STOP if i == course.last else SPEED_LIMIT)
+
+
+def _protect_trains(
+    course: Course,
+    i: np.ndarray,
+    E0: np.ndarray,
+    u_req: np.ndarray,
+    v0: np.ndarray,
+    envelope: ForceEnvelope,
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`protect` for many trains (closed form only)."""
+    if not course.closed_form:
+        raise ValueError(
+            "protecting many trains at once needs the closed form (no linear resistance, no "
+            "power limit); step general vehicles one by one"
+        )
+    a = course.arrays
+    c0, eta_i, phi_i = a.c0[i], a.eta[i], a.phi[i]
+    m_rho = course.m_rho
+    intervene = end_energy(E0, u_req, c0, m_rho, eta_i, phi_i) > a.triggers[i]
+    if not intervene.any():
+        return u_req, np.zeros(E0.shape, dtype=np.intp)
+    u_cf = force_to(a.targets[i], E0, c0, m_rho, eta_i, phi_i)
+    u_floor = -envelope.braking(v0)
+    full = intervene & (u_cf < u_floor)
+    u = np.where(intervene, np.where(full, u_floor, u_cf), u_req)
+    bound = np.where(i == course.last, FINAL_STOP, SPEED_LIMIT)
+    code = np.where(intervene, np.where(full, FULL_BRAKING, bound), KEEP)
+    return u, code
 
 
 def closed_form_force(
@@ -255,23 +399,259 @@ def bracket_force(
     return force_root(end_state, u_lo, u_hi, target, trigger - target, max_iter)
 
 
+# ---------------------------------------------------------------------------- episode end
+def terminate(course: Course, i: Any, stalled: Any, distance: Any) -> tuple[Any, Any, Any]:
+    """Whether the episode ends after interval ``i``, and why (rules 3 and the arrival).
+
+    A train that halts at most :data:`STOP_SHORT_TOL` before the end of the last interval has
+    arrived, not stalled; a train arrives when it completes the last interval; the episode
+    terminates on arrival or stall.
+
+    Args:
+        course: The route's precomputed data.
+        i: Interval index (int or int array).
+        stalled: Whether the exact step stalled (bool or bool array).
+        distance: Distance covered in the interval [m] (float or array).
+
+    Returns:
+        ``(terminated, stalled, arrived)``.
+    """
+    if type(distance) is _ARRAY:
+        last = i == course.last
+        if stalled.any():
+            short = course.arrays.lengths[i] - distance <= STOP_SHORT_TOL
+            stalled = stalled & ~(last & short)
+        arrived = last & ~stalled
+        return stalled | arrived, stalled, arrived
+    if i == course.last:
+        if stalled and course.lengths[i] - distance <= STOP_SHORT_TOL:
+            stalled = False  # halted within 1 cm of the stopping point: arrived
+        return True, stalled, not stalled
+    return stalled, stalled, False
+
+
 # ---------------------------------------------------------------------------- cost terms
-def comfort_cost(u: float, u_prev: float | None, weight: float) -> float:
+def comfort_cost(u: Any, u_prev: Any, weight: float) -> Any:
     """Comfort ``λ |u − u_prev|`` [MJ] (SPEC §5) with ``λ = weight`` [J/N] (the vehicle's
-    :attr:`~limetime_env.vehicle.Vehicle.comfort_weight`); 0 without a previous force."""
+    :attr:`~limetime_env.vehicle.Vehicle.comfort_weight`); 0 without a previous force
+    (``u_prev`` ``None``, or NaN in an array)."""
+    if type(u_prev) is _ARRAY:
+        cost = weight * np.abs(u - u_prev) / MJ
+        missing = np.isnan(u_prev)
+        return np.where(missing, 0.0, cost) if missing.any() else cost
     return 0.0 if u_prev is None else weight * abs(u - u_prev) / MJ
 
 
-def lateness(t: float, trip_time: float) -> float:
+def lateness(t: Any, trip_time: float) -> Any:
     """Seconds late: ``max(0, t − T)``."""
+    if type(t) is _ARRAY:
+        return np.where(t > trip_time, t - trip_time, 0.0)
     return t - trip_time if t > trip_time else 0.0
 
 
-def stall_cost(distance_left: float) -> float:
+def stall_cost(distance_left: Any) -> Any:
     """Stall cost ``1 + remaining distance [km]``: a failure, worse the earlier it happens."""
     return 1.0 + distance_left / 1000.0
 
 
-def intervention_cost(u: float, u_requested: float, distance: float) -> float:
+def intervention_cost(u: Any, u_requested: Any, distance: Any) -> Any:
     """Work of the force the protection system changed, ``|u − u_req| · Δs`` [MJ]."""
+    if type(u) is _ARRAY:
+        return np.abs(u - u_requested) * distance / MJ
     return abs(u - u_requested) * distance / MJ
+
+
+def costs(
+    course: Course,
+    i: Any,
+    u: Any,
+    u_req: Any,
+    code: Any,
+    u_prev: Any,
+    comfort_weight: float,
+    battery: Any,
+    distance: Any,
+    E1: Any,
+    v1: Any,
+    t1: Any,
+    s1: Any,
+    stalled: Any,
+    terminated: Any,
+) -> dict[str, Any]:
+    """The cost terms ``c_k`` of one step, by name in :data:`REWARD_TERMS` order.
+
+    * ``energy``: battery energy [MJ] of the interval (``battery`` [J]);
+    * ``comfort``: :func:`comfort_cost` from the previous force ``u_prev``;
+    * ``lateness``: :func:`lateness` at ``t1`` when the episode terminates, else 0;
+    * ``intervention``: :func:`intervention_cost` where the protection changed the force;
+    * ``overspeed``: under full braking, the end speed above the bound (the interval's limit in
+      the last interval, the next bound before it) when above by more than
+      :data:`SPEED_TOL` [m/s];
+    * ``stall``: :func:`stall_cost` of the distance left at a stall;
+    * ``overrun``: under full braking in the last interval, ``v1 − v_end`` [m/s] when the end
+      energy is above the trigger.
+
+    Args:
+        course: The route's precomputed data.
+        i: Interval index (int or int array).
+        u, u_req: Applied and requested force [N].
+        code: Intervention code of :func:`protect`.
+        u_prev: Previous applied force [N] (``None``, or NaN in an array, when there is none).
+        comfort_weight: λ [J/N].
+        battery: Battery energy of the interval [J].
+        distance: Distance covered [m].
+        E1, v1: End energy [J/kg] and speed [m/s].
+        t1, s1: Time [s] and position [m] after the interval.
+        stalled, terminated: Of :func:`terminate`.
+
+    Returns:
+        A dict term → cost (floats, or arrays for arrays).
+    """
+    if type(E1) is _ARRAY:
+        return _costs_trains(
+            course, i, u, u_req, code, u_prev, comfort_weight, battery, distance, E1, v1, t1, s1,
+            stalled, terminated,
+        )  # fmt: skip
+    c_late = c_interv = c_over = c_stall = c_overrun = 0.0
+    if code:
+        c_interv = intervention_cost(u, u_req, distance)
+        if code == FULL_BRAKING:
+            last = i == course.last
+            excess = v1 - (course.limits[i] if last else course.bounds[i])
+            c_over = excess if excess > SPEED_TOL else 0.0
+            if last and E1 > course.triggers[i]:
+                c_overrun = v1 - course.v_end
+    if terminated:
+        c_late = lateness(t1, course.trip_time)
+        if stalled:
+            c_stall = stall_cost(course.length - s1)
+    return {
+        "energy": battery / MJ,
+        "comfort": comfort_cost(u, u_prev, comfort_weight),
+        "lateness": c_late,
+        "intervention": c_interv,
+        "overspeed": c_over,
+        "stall": c_stall,
+        "overrun": c_overrun,
+    }
+
+
+def _costs_trains(
+    course: Course,
+    i: np.ndarray,
+    u: np.ndarray,
+    u_req: np.ndarray,
+    code: np.ndarray,
+    u_prev: np.ndarray,
+    comfort_weight: float,
+    battery: np.ndarray,
+    distance: np.ndarray,
+    E1: np.ndarray,
+    v1: np.ndarray,
+    t1: np.ndarray,
+    s1: np.ndarray,
+    stalled: np.ndarray,
+    terminated: np.ndarray,
+) -> dict[str, np.ndarray]:
+    """:func:`costs` for many trains."""
+    shape = E1.shape
+    intervention = overspeed = overrun = late = stall = None
+    if code.any():
+        intervention = intervention_cost(u, u_req, distance) * (code != KEEP)
+        full = code == FULL_BRAKING
+        if full.any():
+            a = course.arrays
+            last = i == course.last
+            excess = v1 - np.where(last, a.limits[i], a.bounds[i])
+            overspeed = np.where(full & (excess > SPEED_TOL), excess, 0.0)
+            overrun = np.where(full & last & (E1 > a.triggers[i]), v1 - course.v_end, 0.0)
+    if terminated.any():
+        late = np.where(terminated, lateness(t1, course.trip_time), 0.0)
+        if stalled.any():
+            stall = np.where(stalled, stall_cost(course.length - s1), 0.0)
+    return {
+        "energy": battery / MJ,
+        "comfort": comfort_cost(u, u_prev, comfort_weight),
+        "lateness": np.zeros(shape) if late is None else late,
+        "intervention": np.zeros(shape) if intervention is None else intervention,
+        "overspeed": np.zeros(shape) if overspeed is None else overspeed,
+        "stall": np.zeros(shape) if stall is None else stall,
+        "overrun": np.zeros(shape) if overrun is None else overrun,
+    }
+
+
+def weigh(costs: Mapping[str, Any], weights: Sequence[float]) -> tuple[dict[str, Any], Any]:
+    """The weighted reward terms ``r_k = −w_k c_k`` by name and the reward ``Σ_k r_k``
+    (summed in :data:`REWARD_TERMS` order).
+
+    Args:
+        costs: Term → cost (floats, or arrays of one shape), as :func:`costs` returns them.
+        weights: The weights ``w_k`` in :data:`REWARD_TERMS` order (of :func:`reward_weights`).
+
+    Returns:
+        ``(rewards, reward)``: term → ``r_k``, and their sum (float or array).
+    """
+    energy = costs["energy"]
+    if type(energy) is _ARRAY:
+        w = np.array(weights, dtype=float)[:, None]
+        terms = 0.0 - w * np.array([costs[k] for k in REWARD_TERMS])
+        return dict(zip(REWARD_TERMS, terms, strict=True)), np.add.reduce(terms, axis=0)
+    w_energy, w_comfort, w_late, w_interv, w_over, w_stall, w_overrun = weights
+    r_energy = 0.0 - w_energy * energy
+    r_comfort = 0.0 - w_comfort * costs["comfort"]
+    r_late = 0.0 - w_late * costs["lateness"]
+    r_interv = 0.0 - w_interv * costs["intervention"]
+    r_over = 0.0 - w_over * costs["overspeed"]
+    r_stall = 0.0 - w_stall * costs["stall"]
+    r_overrun = 0.0 - w_overrun * costs["overrun"]
+    rewards = {
+        "energy": r_energy,
+        "comfort": r_comfort,
+        "lateness": r_late,
+        "intervention": r_interv,
+        "overspeed": r_over,
+        "stall": r_stall,
+        "overrun": r_overrun,
+    }
+    return rewards, r_energy + r_comfort + r_late + r_interv + r_over + r_stall + r_overrun
+
+
+# ---------------------------------------------------------------------------- info
+SHARED_INFO = ("interval", "position", "E", "v", "t", "u", "battery_energy", "wheel_energy")
+"""Info keys that a step and a reset both report (the state at the node reached)."""
+
+RESET_INFO = (*SHARED_INFO, "trip_time", "minimum_running_time", "route")
+"""Info keys of a reset."""
+
+STEP_INFO = (
+    "dt",
+    "u_requested",
+    "intervention",
+    "intervention_kind",
+    "torque",
+    "rpm",
+    "efficiency",
+    "interval_battery_energy",
+    "interval_wheel_energy",
+    "overspeed",
+    "overrun",
+    "stalled",
+    "arrived",
+    "arrival_time",
+    "lateness",
+)
+"""Info keys only a step reports, besides :data:`SHARED_INFO` and the dicts ``rewards``
+(:func:`weigh`) and ``costs`` (:func:`costs`)."""
+
+
+def efficiency(wheel: Any, battery: Any) -> Any:
+    """``info["efficiency"]``: wheel/battery energy in traction, battery/wheel when braking,
+    ``None`` when coasting (NaN in an array)."""
+    if type(wheel) is _ARRAY:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(
+                wheel > 0.0, wheel / battery, np.where(wheel < 0.0, battery / wheel, np.nan)
+            )
+    if wheel > 0.0:
+        return wheel / battery
+    return battery / wheel if wheel < 0.0 else None

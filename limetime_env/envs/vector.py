@@ -13,26 +13,30 @@ from gymnasium.vector.utils import batch_space
 
 from limetime_env import batch
 from limetime_env.efficiency_map import EfficiencyMap
-from limetime_env.envs import observation, rules
+from limetime_env.envs import config, rules
+from limetime_env.envs.config import RESET_OPTIONS
 from limetime_env.envs.course import Course, RouteLike, prepare_course
-from limetime_env.envs.limetime_env import RESET_OPTIONS, _efficiency_map, _vehicle
-from limetime_env.envs.rules import MJ, SPEED_TOL, STOP_SHORT_TOL, ForceEnvelope
-from limetime_env.physics import end_energy, force_to
+from limetime_env.envs.observation import bounds, features, write_dynamic, write_position
+from limetime_env.envs.rules import (
+    SHARED_INFO,
+    SPEED_TOL,
+    STEP_INFO,
+    ForceEnvelope,
+    action_to_force,
+    costs,
+    efficiency,
+    protect,
+    terminate,
+    weigh,
+)
 from limetime_env.vehicle import Vehicle
 
-INTERVENTION_KINDS = np.array([rules.NONE, rules.LIMIT, rules.STOP, rules.FULL_BRAKE])
-"""``info["intervention_kind"]`` by code: 0 none, 1 speed limit, 2 stop, 3 full brake."""
+__all__ = ["INTERVENTION_KINDS", "SHARED_INFO", "STATE", "STEP_INFO", "LiMETIMEVectorEnv"]
 
-_NONE, _LIMIT, _STOP, _FULL = 0, 1, 2, 3
-
-COST_ROWS = ("energy", "comfort", "lateness", "intervention", "overspeed", "stall", "overrun")
-"""Rows of the stacked cost and reward arrays of ``step``: the single env's reward terms."""
-if COST_ROWS != tuple(rules.REWARD_TERMS):
-    raise ImportError(
-        f"limetime_env.envs.vector stacks the reward terms as {COST_ROWS}, but the single "
-        f"environment now has {tuple(rules.REWARD_TERMS)}: update LiMETIMEVectorEnv.step"
-    )
-_TERM = {name: k for k, name in enumerate(COST_ROWS)}
+INTERVENTION_KINDS = np.array(rules.INTERVENTION_KINDS)
+"""``info["intervention_kind"]`` by intervention code (:data:`limetime_env.envs.rules.KEEP`
+… :data:`~limetime_env.envs.rules.FULL_BRAKING`): 0 none, 1 speed limit, 2 stop, 3 full
+brake."""
 
 STATE = ("interval", "E", "v", "t", "u_prev", "has_prev", "battery", "wheel", "steps")
 """Rows of the stacked state array (float64, one column per train): node index, kinetic
@@ -40,28 +44,6 @@ energy [J/kg], speed [m/s], time [s], previous force [N], whether a previous for
 (0/1), cumulative battery and wheel energy [J], steps in the episode."""
 
 INTERVAL, ENERGY, SPEED, TIME, FORCE, HAS_FORCE, BATTERY, WHEEL, STEPS = range(len(STATE))
-
-SHARED_INFO = ("interval", "position", "E", "v", "t", "u", "battery_energy", "wheel_energy")
-"""Info keys that a step and a reset both report."""
-
-STEP_INFO = (
-    "dt",
-    "u_requested",
-    "intervention",
-    "intervention_kind",
-    "torque",
-    "rpm",
-    "efficiency",
-    "interval_battery_energy",
-    "interval_wheel_energy",
-    "overspeed",
-    "overrun",
-    "stalled",
-    "arrived",
-    "arrival_time",
-    "lateness",
-)
-"""Info keys only a step reports (besides the nested ``rewards`` and ``costs``)."""
 
 
 class LiMETIMEVectorEnv(VectorEnv):
@@ -72,7 +54,8 @@ class LiMETIMEVectorEnv(VectorEnv):
     The same Markov decision process as :class:`~limetime_env.envs.limetime_env.LiMETIMEEnv`
     (its docstring is the specification: observation table, action → force, train
     protection, stall and final-stop rules, reward terms and weights), evaluated for all
-    trains at once through the batched closed form of :mod:`limetime_env.batch`. Step by step
+    trains at once: the same rules (:mod:`limetime_env.envs.rules`, given arrays) around the
+    batched closed form of :mod:`limetime_env.batch`. Step by step
     it equals ``gymnasium.vector.SyncVectorEnv`` over ``num_envs`` single environments with
     ``autoreset_mode=NEXT_STEP`` (tested: observations, rewards, terminations, truncations
     and the info values), at a fraction of the cost: one step of 1024 trains costs about as
@@ -166,7 +149,7 @@ class LiMETIMEVectorEnv(VectorEnv):
         render_mode: str | None = None,
         max_episode_steps: int | None = None,
     ) -> None:
-        self.num_envs = _count("num_envs", num_envs, minimum=1)
+        self.num_envs = config.count("num_envs", num_envs, minimum=1)
         if render_mode is not None:
             raise ValueError(
                 f"the vector environment does not render (render_mode must be None), got "
@@ -174,33 +157,35 @@ class LiMETIMEVectorEnv(VectorEnv):
                 "render_mode='rgb_array')"
             )
         self.render_mode = None
-        self.max_episode_steps = (
-            None if max_episode_steps is None else _count("max_episode_steps", max_episode_steps, 1)
-        )
+        self.max_episode_steps = None
+        if max_episode_steps is not None:
+            self.max_episode_steps = config.count("max_episode_steps", max_episode_steps, 1)
         if callable(route) and not isinstance(route, str | Path):
             raise NotImplementedError(
                 "the native vector environment drives one fixed route; a route sampler "
                 "(routes of different lengths) is not supported: use gym.make_vec(..., "
                 "vectorization_mode='sync') for random routes"
             )
-        self.vehicle = _vehicle(vehicle)
+        self.vehicle = config.resolve_vehicle(vehicle)
         batch.check_closed_form(self.vehicle)
-        self.efficiency_map = _efficiency_map(efficiency_map, self.vehicle)
+        self.efficiency_map = config.resolve_efficiency_map(efficiency_map, self.vehicle)
         self.reward_weights = rules.reward_weights(reward_weights)
-        self.lookahead = _count("lookahead", lookahead, minimum=0)
-        self.max_interval_length = (
-            None if max_interval_length is None else float(max_interval_length)
-        )
+        self.lookahead = config.count("lookahead", lookahead, minimum=0)
+        self.max_interval_length = config.interval_length(max_interval_length)
         self.course: Course = prepare_course(
             route, self.vehicle, self.efficiency_map, self.lookahead, self.max_interval_length
         )
-        self._set_arrays(self.course)
-        low, high = observation.bounds(self.lookahead)
+        self._arrays = self.course.arrays
+        self._energy = batch.BatchEnergy(self.vehicle, self.efficiency_map)
+        self._envelope = ForceEnvelope.of(self.vehicle)
+        self._comfort_weight = self.vehicle.comfort_weight
+        self._weights = tuple(self.reward_weights[k] for k in rules.REWARD_TERMS)
+        low, high = bounds(self.lookahead)
         self.single_observation_space = spaces.Box(low, high, dtype=np.float32)
         self.single_action_space = spaces.Box(-1.0, 1.0, (1,), dtype=np.float32)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
-        self.observation_names = tuple(f.name for f in observation.features(self.lookahead))
+        self.observation_names = tuple(f.name for f in features(self.lookahead))
         n = self.num_envs
         self._state = np.zeros((len(STATE), n))
         # Autoresets, like a single env's reset() without options, start from the default.
@@ -210,38 +195,11 @@ class LiMETIMEVectorEnv(VectorEnv):
         self._last_obs = np.zeros((n, len(low)), np.float32)
         self._all = _frozen(np.ones(n, dtype=bool))
         self._false = _frozen(np.zeros(n, dtype=bool))
-        self._zeros = _frozen(np.zeros(n))
         self._ones = _frozen(np.ones(n))
-        self._no_kind = _frozen(np.zeros(n, dtype=np.intp))
-        self._no_kind_names = _frozen(INTERVENTION_KINDS[self._no_kind])
+        self._no_kind_names = _frozen(INTERVENTION_KINDS[np.zeros(n, dtype=np.intp)])
         self._all_masks = {f"_{k}": self._all for k in (*SHARED_INFO, *STEP_INFO)}
         self._all_masks |= {"_rewards": self._all, "_costs": self._all}
         self._term_masks = {f"_{k}": self._all for k in rules.REWARD_TERMS}
-
-    # ------------------------------------------------------------------ route data as arrays
-    def _set_arrays(self, c: Course) -> None:
-        """Per-interval data of the course as numpy arrays (the course's own numbers)."""
-        self._n = c.n
-        self._energy = batch.BatchEnergy(self.vehicle, self.efficiency_map)
-        self._k_rpm = self._energy.rpm_per_speed
-        self._m_rho = c.m_rho
-        self._c0 = np.array(c.c0)
-        self._c2 = np.array(c.c2)
-        self._eta = np.array(c.eta)
-        self._phi = np.array(c.phi)
-        self._ds = np.array(c.lengths)
-        self._pos = np.array(c.positions)
-        self._limits = np.array(c.limits)
-        self._bounds = np.array(c.bounds)
-        self._targets = np.array(c.targets)
-        self._triggers = np.array(c.triggers)
-        self._table = np.array(c.table, dtype=np.float32)
-        env = ForceEnvelope.of(self.vehicle)
-        self._envelope = env
-        self._comfort_weight = self.vehicle.comfort_weight
-        self._traction = env.traction(0.0)  # no power limit: the same at every speed
-        self._brake = env.braking(0.0)
-        self._weights = np.array([self.reward_weights[k] for k in rules.REWARD_TERMS])[:, None]
 
     # ------------------------------------------------------------------ gymnasium API
     def reset(
@@ -275,7 +233,7 @@ class LiMETIMEVectorEnv(VectorEnv):
         fresh = self._observe(rows, self._state)
         obs = fresh if mask.all() else np.where(mask[:, None], fresh, self._last_obs)
         self._last_obs = obs
-        info = self._shared_info(self._state, rows, self._pos[rows])
+        info = self._shared_info(self._state, rows, self._arrays.positions[rows])
         if not mask.all():
             frozen = _frozen(mask.copy())
             info |= {f"_{k}": frozen for k in SHARED_INFO}
@@ -293,49 +251,33 @@ class LiMETIMEVectorEnv(VectorEnv):
         resetting = self._autoreset
         any_reset = bool(resetting.any())
         a = self._actions(actions, ignore=resetting if any_reset else None)
-        n, m_rho, S = self._n, self._m_rho, self._state
+        c, A, S = self.course, self._arrays, self._state
         # Trains that reset in this step are stepped from their terminal state too (index
         # clamped to the route); their results are replaced by the reset below.
         i = S[INTERVAL].astype(np.intp)
         if any_reset:
-            np.minimum(i, n - 1, out=i)
-        E0, v0, t0, u_prev = S[ENERGY], S[SPEED], S[TIME], S[FORCE]
-        u_req = a * np.where(a >= 0.0, self._traction, self._brake)
-        c0, eta, ph, trig = self._c0[i], self._eta[i], self._phi[i], self._triggers[i]
-        last = i == n - 1
-        u, kind, full = self._protect(i, E0, u_req, c0, eta, ph, trig, last)
-        # The exact step: batched twin of the simulator's IntervalStepper.step.
-        ds = self._ds[i]
-        mo = batch.linear_motion(E0, u, c0, self._c2[i], m_rho, ds, eta=eta, phi_ds=ph)
+            np.minimum(i, c.last, out=i)
+        E0, v0, t0 = S[ENERGY], S[SPEED], S[TIME]
+        has_prev = S[HAS_FORCE]
+        u_prev = S[FORCE] if has_prev.all() else np.where(has_prev != 0.0, S[FORCE], np.nan)
+        # Act: the requested forces, and the forces the protection lets through.
+        u_req = action_to_force(a, v0, self._envelope)
+        u, code = protect(c, i, E0, u_req, v0, self._envelope)
+        # Simulate: the batched twin of the simulator's exact step.
+        c0, eta, ph, ds = A.c0[i], A.eta[i], A.phi[i], A.lengths[i]
+        mo = batch.linear_motion(E0, u, c0, A.c2[i], c.m_rho, ds, eta=eta, phi_ds=ph)
         E1, v1, dist = mo.E1, mo.v1, mo.distance
         wheel, battery = self._energy.constant_force(u, E0, E1, mo.b, eta, dist)
-        stalled = mo.stalled
-        if stalled.any():
-            stalled = stalled & ~(last & (ds - dist <= STOP_SHORT_TOL))
+        done, stalled, arrived = terminate(c, i, mo.stalled, dist)
         t1 = t0 + np.where(mo.dt < np.inf, mo.dt, 0.0)
-        s1 = self._pos[i] + dist
-        arrived = last & ~stalled
-        done = stalled | arrived
-        # Costs (rows in REWARD_TERMS order) and rewards: as LiMETIMEEnv.step.
-        overspeed, overrun = self._excess(full, last, i, v1, E1, trig)
-        if kind is self._no_kind:
-            interv = self._zeros
-        else:
-            interv = np.abs(u - u_req) * dist / MJ * (kind != _NONE)
-        costs = np.array(
-            [
-                battery / MJ,
-                self._comfort(u, u_prev, S[HAS_FORCE]),
-                self._lateness(done, t1),
-                interv,
-                overspeed,
-                self._stall(stalled, s1),
-                overrun,
-            ]
-        )
-        terms = 0.0 - self._weights * costs
-        reward = np.add.reduce(terms, axis=0)  # r_energy + r_comfort + … in this order
-        # State update (one stacked array; see STATE).
+        s1 = A.positions[i] + dist
+        # Costs and rewards.
+        cost = costs(
+            c, i, u, u_req, code, u_prev, self._comfort_weight, battery, dist, E1, v1, t1, s1,
+            stalled, done,
+        )  # fmt: skip
+        rewards, reward = weigh(cost, self._weights)
+        # The new state (one stacked array; see STATE).
         i1 = i + 1
         if stalled.any():
             i1 = i1 - stalled
@@ -356,111 +298,45 @@ class LiMETIMEVectorEnv(VectorEnv):
             truncated = truncated & keep
             stalled = stalled & keep
             rows = new[INTERVAL].astype(np.intp)
-            position = np.where(keep, s1, self._pos[rows])
+            position = np.where(keep, s1, A.positions[rows])
             keep = _frozen(keep)
             masks = dict.fromkeys(masks, keep) | {f"_{k}": self._all for k in SHARED_INFO}
             term_masks = dict.fromkeys(term_masks, keep)
         else:
             rows = i1
         self._state = new = _frozen(new)
+        # Observe.
         obs = self._observe(rows, new, stalled, s1)
         self._last_obs = obs
         self._autoreset = done | truncated
+        # Info.
         info = self._shared_info(new, rows, position)
         info |= {
             "dt": mo.dt,
             "u_requested": u_req,
             "intervention": u - u_req,
-            "intervention_kind": self._no_kind_names
-            if kind is self._no_kind
-            else np.take(INTERVENTION_KINDS, kind),
+            "intervention_kind": np.take(INTERVENTION_KINDS, code)
+            if code.any()
+            else self._no_kind_names,
             "torque": np.array([u, u]).T * self._energy.torque_per_force,
-            "rpm": np.array([np.minimum(v0, v1), np.maximum(v0, v1)]).T * self._k_rpm,
-            "efficiency": _efficiency(wheel, battery),
+            "rpm": np.array([np.minimum(v0, v1), np.maximum(v0, v1)]).T
+            * self._energy.rpm_per_speed,
+            "efficiency": efficiency(wheel, battery),
             "interval_battery_energy": battery,
             "interval_wheel_energy": wheel,
-            "overspeed": costs[_TERM["overspeed"]],
-            "overrun": costs[_TERM["overrun"]],
+            "overspeed": cost["overspeed"],
+            "overrun": cost["overrun"],
             "stalled": stalled,
             "arrived": arrived,
             "arrival_time": np.where(arrived, t1, np.nan),
-            "lateness": costs[_TERM["lateness"]],
-            "rewards": dict(zip(rules.REWARD_TERMS, terms, strict=True)) | term_masks,
-            "costs": dict(zip(rules.REWARD_TERMS, costs, strict=True)) | term_masks,
+            "lateness": cost["lateness"],
+            "rewards": rewards | term_masks,
+            "costs": cost | term_masks,
         }
         info |= masks
         if any_reset:
             info |= self._reset_only_info(resetting)
         return obs.copy(), reward, done, truncated, info
-
-    # ------------------------------------------------------------------ rules
-    def _protect(
-        self,
-        i: np.ndarray,
-        E0: np.ndarray,
-        u_req: np.ndarray,
-        c0: np.ndarray,
-        eta: np.ndarray,
-        ph: np.ndarray,
-        trig: np.ndarray,
-        last: np.ndarray,
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Train protection (rules 1 and 2, closed form), as ``LiMETIMEEnv._protect``.
-
-        A train whose requested force would end its interval above the trigger energy gets
-        the force ``c0 + mρ ((Ē − E0)/φ − η E0)`` that ends exactly at the target ``Ē``
-        (:func:`limetime_env.physics.force_to`), or full braking if that is below the braking
-        limit.
-
-        Returns:
-            ``(u, kind, full)``: applied force [N], intervention code (0 none, 1 speed
-            limit, 2 stop, 3 full brake) and the full-braking mask.
-        """
-        m_rho, u_floor = self._m_rho, -self._brake
-        intervene = end_energy(E0, u_req, c0, m_rho, eta, ph) > trig
-        if not intervene.any():
-            return u_req, self._no_kind, intervene
-        u_cf = force_to(self._targets[i], E0, c0, m_rho, eta, ph)
-        full = intervene & (u_cf < u_floor)
-        u = np.where(intervene, np.where(full, u_floor, u_cf), u_req)
-        kind = np.where(intervene, np.where(full, _FULL, np.where(last, _STOP, _LIMIT)), 0)
-        return u, kind, full
-
-    def _comfort(self, u: np.ndarray, u_prev: np.ndarray, has_prev: np.ndarray) -> np.ndarray:
-        """Comfort cost ``λ |u − u_prev|`` [MJ] (λ the vehicle's ``comfort_weight``), 0 without
-        a previous force."""
-        comfort = self._comfort_weight * np.abs(u - u_prev) / MJ
-        return comfort if has_prev.all() else np.where(has_prev != 0.0, comfort, 0.0)
-
-    def _lateness(self, done: np.ndarray, t1: np.ndarray) -> np.ndarray:
-        """Seconds late ``max(0, t − T)``, counted when the episode ends."""
-        if not done.any():
-            return self._zeros
-        trip_time = self.course.trip_time
-        return np.where(done & (t1 > trip_time), t1 - trip_time, 0.0)
-
-    def _excess(
-        self,
-        full: np.ndarray,
-        last: np.ndarray,
-        i: np.ndarray,
-        v1: np.ndarray,
-        E1: np.ndarray,
-        trig: np.ndarray,
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Overspeed and overrun [m/s] of the trains under full braking."""
-        if not full.any():
-            return self._zeros, self._zeros
-        excess = v1 - np.where(last, self._limits[i], self._bounds[i])
-        overspeed = np.where(full & (excess > SPEED_TOL), excess, 0.0)
-        overrun = np.where(full & last & (E1 > trig), v1 - self.course.v_end, 0.0)
-        return overspeed, overrun
-
-    def _stall(self, stalled: np.ndarray, s1: np.ndarray) -> np.ndarray:
-        """Stall cost ``1 + remaining km``."""
-        if not stalled.any():
-            return self._zeros
-        return np.where(stalled, 1.0 + (self.course.length - s1) / 1000.0, 0.0)
 
     # ------------------------------------------------------------------ helpers
     def _actions(self, actions: Any, ignore: np.ndarray | None = None) -> np.ndarray:
@@ -503,12 +379,12 @@ class LiMETIMEVectorEnv(VectorEnv):
                 f"reset option 'interval' must be in [0, {c.n - 1}], got {int(bad_i)!r}"
             )
         v0 = self._option("speed", opts, c.v_start, np.float64)
-        bad = (v0 < 0.0) | (v0 > self._limits[i0] + SPEED_TOL)
+        bad = (v0 < 0.0) | (v0 > self._arrays.limits[i0] + SPEED_TOL)
         if bad.any():
             j = int(np.flatnonzero(bad)[0])
             raise ValueError(
                 f"start speed {float(v0[j])!r} m/s of train {j} must be in [0, "
-                f"{self._limits[i0[j]]:g}] m/s, the speed limit of interval {i0[j]} (route "
+                f"{self._arrays.limits[i0[j]]:g}] m/s, the speed limit of interval {i0[j]} (route "
                 f"{c.route.name!r})"
             )
         t0 = self._option("time_used", opts, 0.0, np.float64)
@@ -558,25 +434,21 @@ class LiMETIMEVectorEnv(VectorEnv):
         s1: np.ndarray | None = None,
     ) -> np.ndarray:
         """Observations: static table ``rows`` (node index; ``N`` after arrival) plus the
-        dynamic entries of ``state``, as ``observation.write_dynamic`` writes them; a stalled
-        train's distance entries show where it stopped (position ``s1``)."""
-        obs = np.take(self._table, rows, axis=0)
-        u = state[FORCE]
-        x = state[TIME] / self.course.trip_time
-        env = self._envelope
-        frac = np.where(u >= 0.0, u / env.max_traction, u / env.max_brake)
-        obs[:, : observation.PREVIOUS_FORCE + 1] = np.array(
-            [
-                np.minimum(state[SPEED] / self.vehicle.max_speed, observation.SPEED_CLIP),
-                np.minimum(x, observation.TIME_CLIP),
-                np.maximum(1.0 - x, -1.0),
-                np.minimum(np.maximum(frac, -1.0), 1.0),
-            ]
-        ).T
+        dynamic entries of ``state`` (:func:`~limetime_env.envs.observation.write_dynamic`);
+        a stalled train's distance entries show where it stopped (position ``s1``)."""
+        c = self.course
+        obs = np.take(self._arrays.table, rows, axis=0)
+        write_dynamic(
+            obs,
+            state[SPEED],
+            state[TIME],
+            state[FORCE],
+            self.vehicle.max_speed,
+            c.trip_time,
+            self._envelope,
+        )
         if stalled is not None and s1 is not None and stalled.any():
-            L = self.course.length
-            obs[stalled, observation.DISTANCE_DONE] = s1[stalled] / L
-            obs[stalled, observation.DISTANCE_LEFT] = (L - s1[stalled]) / L
+            write_position(obs, s1, c.length, np.flatnonzero(stalled))
         return obs
 
     def _shared_info(
@@ -611,23 +483,7 @@ class LiMETIMEVectorEnv(VectorEnv):
         }
 
 
-def _count(name: str, value: Any, minimum: int) -> int:
-    """An integer argument ``>= minimum`` (bools rejected), else ``ValueError``."""
-    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
-    return int(value)
-
-
 def _frozen(arr: np.ndarray) -> np.ndarray:
     """``arr``, made read-only (constant arrays shared between steps and info keys)."""
     arr.setflags(write=False)
     return arr
-
-
-def _efficiency(wheel: np.ndarray, battery: np.ndarray) -> np.ndarray:
-    """Wheel/battery in traction, battery/wheel when braking, NaN when coasting (where the
-    single env reports ``None``)."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where(
-            wheel > 0.0, wheel / battery, np.where(wheel < 0.0, battery / wheel, np.nan)
-        )
