@@ -12,7 +12,9 @@ the row was computed on.
   HiGHS seed is ``--solver-seed``) and writes per route the object ``limetime solve --json``
   prints, plus ``item``, ``item_s`` and ``route_json``.
 * ``batch evaluate --model SPEC`` (repeatable) writes per route and model the summary
-  ``limetime evaluate --json`` prints for that route alone.
+  ``limetime evaluate --json`` prints for that route alone; the supervision options of
+  ``limetime evaluate`` (``--no-supervision``, ``--no-stop-guard``, …) change each learned
+  driver's own supervision the same way (the changes are in the header's options).
 * ``batch demos`` records expert demonstrations per route (``limetime demos``) into
   ``<out stem>-demos/<route>-<item>.npz`` beside the JSONL and writes a row with the file name
   and the number of pairs.
@@ -42,7 +44,6 @@ from limetime_env.cliutil import (
     nonnegative_int,
     positive_int,
     show,
-    unit_interval,
 )
 
 RANDOM_PREFIX = "random:"
@@ -358,25 +359,21 @@ def _register_evaluate(work: Any) -> None:
     p.add_argument("--episodes", type=positive_int, default=1, help="episodes per route")
     _env_arguments(p)
     p.add_argument("--no-expert", action="store_true", help="skip the expert comparison")
-    p.add_argument("--no-guards", action="store_true", help="learned drivers without their guards")
-    p.add_argument(
-        "--approach-brake",
-        type=unit_interval,
-        metavar="SHARE",
-        help="learned drivers with their station-approach controller at this share",
-    )
+    from agents.cli import supervision_options
+
+    supervision_options(p)
     p.set_defaults(func=cmd_evaluate)
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
     """``limetime batch evaluate``."""
+    from agents.cli import supervision_changes
     from agents.drivers import load_driver
 
     options = _env_options_of(args) | {
         "episodes": args.episodes,
         "expert": not args.no_expert,
-        "no_guards": args.no_guards,
-        "approach_brake": args.approach_brake,
+        "supervision": supervision_changes(args),
     }
     config = _config(options)
     config.check()
@@ -394,17 +391,16 @@ _DRIVERS: dict[str, Any] = {}
 
 
 def _driver(spec: str, options: dict[str, Any]) -> Any:
-    from agents.drivers import SB3Driver, load_driver
+    """The driver of ``spec``; a learned one with the options' supervision changes
+    (:func:`agents.cli.supervision_changes`) on its own supervision."""
+    from agents.cli import apply_supervision
+    from agents.drivers import load_driver
     from limetime_env.executor import canonical_json
 
     key = canonical_json([spec, options])
     if key not in _DRIVERS:
         driver = load_driver(spec, _config(options))
-        # only learned drivers have supervision layers
-        if options["no_guards"] and isinstance(driver, SB3Driver):
-            driver.arrival_guard = driver.curve_guard = False
-        if options["approach_brake"] is not None and isinstance(driver, SB3Driver):
-            driver.approach_brake = options["approach_brake"]
+        apply_supervision(options.get("supervision") or {}, driver)
         _DRIVERS[key] = driver
     return _DRIVERS[key]
 

@@ -17,6 +17,7 @@ import copy
 import dataclasses
 import json
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +30,7 @@ from limetime_env.cliutil import (
     output_file,
     positive_float,
     positive_int,
+    show,
     unit_interval,
 )
 
@@ -122,7 +124,13 @@ def _register_train(sub: Any) -> None:
         help="override a hyperparameter, e.g. n_steps=32 or policy_kwargs.net_arch=[8] "
         "(repeatable)",
     )
-    p.add_argument("--vec-env", choices=("dummy", "subproc"), default="dummy")
+    p.add_argument(
+        "--vec-env",
+        choices=("dummy", "subproc", "native"),
+        default="dummy",
+        help="dummy: DummyVecEnv over single envs; subproc: SubprocVecEnv; native: the native "
+        "vector env, for what it covers (--n-envs default 256; see agents.vec_env)",
+    )
     p.add_argument(
         "--eval-freq", type=positive_int, default=20_000, help="env steps between evaluations"
     )
@@ -131,6 +139,11 @@ def _register_train(sub: Any) -> None:
     p.add_argument("--max-minutes", type=positive_float, help="stop after this wall time")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-expert", action="store_true", help="evaluate without the expert gap")
+    supervision_options(
+        p,
+        "supervision of the run's driver in its evaluations and config.yml "
+        "(limetime_env.supervision; default: what the hyperparameters set, guards on)",
+    )
     p.add_argument(
         "--from-run",
         help="rerun the arguments stored in this run folder; options typed beside it override "
@@ -161,9 +174,12 @@ def _typed_options(args: argparse.Namespace) -> set[str]:
 def train_args(args: argparse.Namespace) -> Any:
     """The :class:`agents.train.TrainArgs` of parsed ``limetime train`` arguments: with
     ``--from-run DIR`` the stored ones, overridden by the options typed beside it, written to
-    ``DIR-rerun`` unless ``--out`` is typed; never into a folder that already holds a run."""
-    from agents.hyperparams import parse_overrides
-    from agents.train import TrainArgs, check_out_folder
+    ``DIR-rerun`` unless ``--out`` is typed; never into a folder that already holds a run.
+    The supervision options (:func:`supervision_from_args`) change the stored supervision, or
+    else what the hyperparameters set; without them the run keeps the stored one (``None``:
+    its hyperparameters decide)."""
+    from agents.hyperparams import check_overrides, parse_overrides
+    from agents.train import TrainArgs, check_out_folder, resolved_config, run_supervision
 
     stored = TrainArgs.from_run(args.from_run) if args.from_run else None
     algo = args.algo or (stored.algo if stored else None)
@@ -190,8 +206,9 @@ def train_args(args: argparse.Namespace) -> Any:
         env_kwargs=env_kwargs(args.env_kwarg),
         expert_reference=not args.no_expert,
     )
+    typed_overrides = targs.hyperparams
     if stored is not None:
-        typed = _typed_options(args) - {"from_run", "overwrite"}
+        typed = _typed_options(args) - {"from_run", "overwrite", *SUPERVISION_DESTS}
         fields = {_RENAMED.get(dest, dest) for dest in typed}
         changes = {name: getattr(targs, name) for name in fields}
         for name in ("hyperparams", "env_kwargs"):  # typed entries update the stored ones
@@ -200,7 +217,15 @@ def train_args(args: argparse.Namespace) -> Any:
         if "out" not in typed:
             changes["out"] = f"{str(args.from_run).rstrip('/')}-rerun"
         targs = dataclasses.replace(stored, **changes)
-    targs = dataclasses.replace(targs, overwrite=bool(args.overwrite))
+
+    def default() -> Any:
+        check_overrides(targs.algo, targs.hyperparams)
+        return run_supervision(targs, resolved_config(targs))
+
+    supervision = supervision_from_args(
+        args, default, typed_overrides, stored.supervision if stored else None
+    )
+    targs = dataclasses.replace(targs, supervision=supervision, overwrite=bool(args.overwrite))
     check_out_folder(targs.out, targs.overwrite)
     return targs
 
@@ -279,30 +304,179 @@ def _register_evaluate(sub: Any) -> None:
     p.add_argument("--out", help="also write the JSON to this file")
     p.add_argument("--figure", help="write a PNG of the speed profiles to this file")
     p.add_argument("--no-expert", action="store_true", help="skip the expert comparison")
-    p.add_argument(
-        "--no-guards",
-        action="store_true",
-        help="learned drivers without their arrival and braking-curve guards (the stop guard "
-        "stays; agents.drivers.SB3Driver)",
-    )
-    p.add_argument(
-        "--approach-brake",
-        type=unit_interval,
-        metavar="SHARE",
-        help="learned drivers with their station-approach controller at this share in [0, 1] "
-        "instead of the run's (0 = off; agents.forces.approach_action)",
-    )
+    supervision_options(p)
     p.add_argument("--no-progress", action="store_true", help="no progress bar (--suite)")
     add_overwrite(p, "an existing --figure or --out file")
     p.set_defaults(func=cmd_evaluate, heartbeat=True)
 
 
-def _adjust_driver(args: argparse.Namespace, driver: Any) -> None:
-    """``--no-guards`` and ``--approach-brake`` on a learned driver (others have no layers)."""
-    if args.no_guards and hasattr(driver, "arrival_guard"):
-        driver.arrival_guard = driver.curve_guard = False
-    if args.approach_brake is not None and hasattr(driver, "approach_brake"):
-        driver.approach_brake = args.approach_brake
+SUPERVISION_DESTS = (
+    "no_supervision",
+    "no_guards",
+    "no_stop_guard",
+    "no_arrival_guard",
+    "no_curve_guard",
+    "hold_tolerance",
+    "approach_brake",
+)
+"""The dests of :func:`supervision_options`."""
+
+HYPERPARAM_LAYERS = {"approach_brake": "--approach-brake", "hold_tolerance": "--hold-tolerance"}
+"""Hyperparameters that also set a supervision layer, and the option that sets it."""
+
+
+def supervision_options(
+    p: argparse.ArgumentParser,
+    title: str = "supervision of learned drivers (limetime_env.supervision; default: the run's)",
+) -> None:
+    """Add the options that switch the supervision layers of learned drivers
+    (:mod:`limetime_env.supervision`; the run's ``config.yml`` sets them otherwise): the one
+    definition of the group, shared by every command that evaluates or records a learned
+    driver (``evaluate``, ``train``, ``imitate``, ``ensemble``, ``tune``, ``batch evaluate``,
+    ``results --approach-sweep``)."""
+    g = p.add_argument_group(title)
+    g.add_argument(
+        "--no-supervision",
+        action="store_true",
+        help="the network alone: every supervision layer off",
+    )
+    g.add_argument(
+        "--no-guards",
+        action="store_true",
+        help="without the arrival and braking-curve guards (the stop guard stays)",
+    )
+    g.add_argument("--no-stop-guard", action="store_true", help="without the stop guard")
+    g.add_argument("--no-arrival-guard", action="store_true", help="without the arrival guard")
+    g.add_argument("--no-curve-guard", action="store_true", help="without the braking-curve guard")
+    g.add_argument(
+        "--hold-tolerance",
+        type=nonnegative_float,
+        metavar="DELTA",
+        help="hold deadband of this width in action units instead of the run's (0 = off)",
+    )
+    g.add_argument(
+        "--approach-brake",
+        type=unit_interval,
+        metavar="SHARE",
+        help="station-approach controller at this share in [0, 1] instead of the run's (0 = off)",
+    )
+
+
+def supervision_changes(args: argparse.Namespace) -> dict[str, Any]:
+    """The :class:`~limetime_env.supervision.SupervisionConfig` fields the options set
+    (:func:`supervision_options`); ``{}`` keeps each run's own.
+
+    Raises:
+        UsageError: ``--no-supervision`` beside an option that switches a layer on.
+    """
+    if args.no_supervision:
+        on = [
+            f"{flag} {value:g}"
+            for flag, value in (
+                ("--hold-tolerance", args.hold_tolerance),
+                ("--approach-brake", args.approach_brake),
+            )
+            if value
+        ]
+        if on:
+            raise UsageError(
+                f"--no-supervision switches every layer off; drop {' and '.join(on)} "
+                "(or --no-supervision)"
+            )
+        return {
+            "approach_brake": 0.0,
+            "hold_tolerance": 0.0,
+            "arrival_guard": False,
+            "curve_guard": False,
+            "stop_guard": False,
+        }
+    changes: dict[str, Any] = {}
+    if args.approach_brake is not None:
+        changes["approach_brake"] = args.approach_brake
+    if args.hold_tolerance is not None:
+        changes["hold_tolerance"] = args.hold_tolerance
+    if args.no_guards or args.no_arrival_guard:
+        changes["arrival_guard"] = False
+    if args.no_guards or args.no_curve_guard:
+        changes["curve_guard"] = False
+    if args.no_stop_guard:
+        changes["stop_guard"] = False
+    return changes
+
+
+def supervision_given(args: argparse.Namespace) -> bool:
+    """Whether any option of :func:`supervision_options` was given."""
+    return any(getattr(args, dest, None) not in (None, False) for dest in SUPERVISION_DESTS)
+
+
+def supervision_from_args(
+    args: argparse.Namespace,
+    default: Callable[[], Any],
+    hyperparams: dict[str, Any] | None = None,
+    stored: Any = None,
+) -> Any:
+    """The :class:`~limetime_env.supervision.SupervisionConfig` that the options of
+    :func:`supervision_options` ask for, or ``stored`` when none is given (``None``: the run's
+    hyperparameters decide).
+
+    The options change ``stored`` if a run recorded one (``limetime train --from-run``), else
+    ``default()`` (what the run's hyperparameters set; called only when needed).
+
+    Args:
+        args: The parsed options.
+        default: The supervision the options change when nothing is stored.
+        hyperparams: ``--hyperparams`` overrides typed beside the options: a typed
+            ``approach_brake`` or ``hold_tolerance`` also changes ``stored`` (it set that
+            layer), and one that contradicts its option is refused.
+        stored: The supervision a run recorded, or ``None``.
+
+    Raises:
+        UsageError: Contradicting options (see :func:`supervision_changes`) or hyperparameters.
+    """
+    import dataclasses as dc
+
+    from limetime_env.supervision import SupervisionConfig
+
+    changes = supervision_changes(args)
+    typed = {k: v for k, v in (hyperparams or {}).items() if k in HYPERPARAM_LAYERS}
+    layers = SupervisionConfig.from_hyperparams(typed)  # typed values checked, as hyperparams
+    for key in typed:
+        if key in changes and changes[key] != getattr(layers, key):
+            option = "--no-supervision" if args.no_supervision else HYPERPARAM_LAYERS[key]
+            given = "" if args.no_supervision else f" {show(changes[key])}"
+            raise UsageError(
+                f"--hyperparams {key}={show(typed[key])} contradicts {option}{given}; "
+                "give one of them"
+            )
+    if not changes and (stored is None or not typed):
+        return stored
+    start = stored if stored is not None else default()
+    return dc.replace(start, **{**{k: getattr(layers, k) for k in typed}, **changes})
+
+
+def supervision_flags(config: Any) -> list[str]:
+    """The options of :func:`supervision_options` that give ``config`` whatever the run's
+    own supervision is (for the command line that reproduces a run)."""
+    from limetime_env.supervision import SupervisionConfig
+
+    if config == SupervisionConfig.off():
+        return ["--no-supervision"]
+    flags = ["--approach-brake", repr(config.approach_brake)]
+    flags += ["--hold-tolerance", repr(config.hold_tolerance)]
+    for guard in ("stop_guard", "arrival_guard", "curve_guard"):
+        if not getattr(config, guard):
+            flags.append(f"--no-{guard.replace('_', '-')}")
+    return flags
+
+
+def apply_supervision(changes: dict[str, Any], driver: Any) -> None:
+    """The supervision ``changes`` (fields of
+    :class:`~limetime_env.supervision.SupervisionConfig`) on a learned driver's own
+    supervision; other drivers have no layers and are left alone."""
+    from agents.drivers import SB3Driver
+
+    if changes and isinstance(driver, SB3Driver):
+        driver.supervision = dataclasses.replace(driver.supervision, **changes)
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
@@ -310,8 +484,9 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     out = None
     if args.out is not None:
         out = output_file(args.out, option="--out", overwrite=args.overwrite)
+    changes = supervision_changes(args)
     if args.suite:
-        return _evaluate_suites(args, out)
+        return _evaluate_suites(args, out, changes)
     from agents.drivers import load_driver
     from agents.evaluate import ExpertReferences, evaluate_on_routes
     from agents.report import comparison_table, speed_profile_figure
@@ -330,7 +505,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     drivers = []
     for spec in args.model:  # every model is loaded before the first is evaluated
         driver = load_driver(spec, config)
-        _adjust_driver(args, driver)
+        apply_supervision(changes, driver)
         drivers.append((spec, driver))
     refs = None if args.no_expert else ExpertReferences(config)
     evaluations = [
@@ -349,7 +524,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _evaluate_suites(args: argparse.Namespace, out: Path | None) -> int:
+def _evaluate_suites(args: argparse.Namespace, out: Path | None, changes: dict[str, Any]) -> int:
     """``limetime evaluate --suite …``: every model on every suite (agents.suites)."""
     typed = [flag for dest, flag in _SUITE_EXCLUSIVE.items() if getattr(args, dest) is not None]
     if typed:
@@ -363,12 +538,16 @@ def _evaluate_suites(args: argparse.Namespace, out: Path | None) -> int:
     suites = [load_suite(name) for name in args.suite]  # unknown names fail before any work
     extra = env_kwargs(args.env_kwarg)
     check_env_kwargs(extra)
-    settings = {"no_guards": bool(args.no_guards), "approach_brake": args.approach_brake}
+    settings = {
+        "no_guards": bool(args.no_guards),
+        "approach_brake": args.approach_brake,
+        "supervision_changes": changes,
+    }
     runner = SuiteRunner(
         extra,
         expert=not args.no_expert,
         progress=not args.no_progress,
-        configure=lambda driver: _adjust_driver(args, driver),
+        configure=lambda driver: apply_supervision(changes, driver),
         settings=settings,
     )
     for suite in suites:  # expand (and check) every suite before the first trip is driven
@@ -432,6 +611,11 @@ def _register_imitate(sub: Any) -> None:
     )
     p.add_argument("--seed", type=nonnegative_int, default=0)
     p.add_argument("--hyperparams", action="append", default=[], metavar="KEY=YAML")
+    supervision_options(
+        p,
+        "supervision of the clone's driver in the DAgger rounds and its config.yml "
+        "(limetime_env.supervision; default: what the hyperparameters set, guards on)",
+    )
     p.add_argument("--out", required=True, help="run folder of the clone")
     add_overwrite(p, "the files of a non-empty --out folder")
     p.set_defaults(func=cmd_imitate, heartbeat=True)
@@ -450,6 +634,11 @@ def _register_ensemble(sub: Any) -> None:
         "--epochs", type=positive_int, default=100, help="epochs per network (default: 100)"
     )
     p.add_argument("--seed", type=nonnegative_int, default=0, help="seed of the first network")
+    supervision_options(
+        p,
+        "supervision of the ensemble's driver, recorded in its config.yml "
+        "(limetime_env.supervision; default: the clone's)",
+    )
     p.add_argument("--out", required=True, help="run folder of the ensemble")
     add_overwrite(p, "the files of a non-empty --out folder")
     p.set_defaults(func=cmd_ensemble, heartbeat=True)
@@ -457,10 +646,20 @@ def _register_ensemble(sub: Any) -> None:
 
 def cmd_ensemble(args: argparse.Namespace) -> int:
     """``limetime ensemble``."""
+    from agents.drivers import config_supervision, run_config
     from agents.imitation import fit_ensemble
 
+    supervision = supervision_from_args(
+        args, lambda: config_supervision(run_config(Path(args.source)))
+    )
     run_dir = fit_ensemble(
-        args.source, args.out, args.members, args.epochs, args.seed, overwrite=args.overwrite
+        args.source,
+        args.out,
+        args.members,
+        args.epochs,
+        args.seed,
+        overwrite=args.overwrite,
+        supervision=supervision,
     )
     print(f"ensemble written to {run_dir}")
     return 0
@@ -468,10 +667,18 @@ def cmd_ensemble(args: argparse.Namespace) -> int:
 
 def cmd_imitate(args: argparse.Namespace) -> int:
     """``limetime imitate``."""
-    from agents.hyperparams import parse_overrides
+    from agents.hyperparams import ENV_ID, check_overrides, load_hyperparams, parse_overrides
     from agents.pipeline import ImitationArgs, imitate
+    from limetime_env.supervision import SupervisionConfig
 
     output_dir(args.out, option="--out", overwrite=args.overwrite)
+    overrides = parse_overrides(args.hyperparams)
+
+    def default() -> Any:
+        check_overrides(args.algo, overrides)
+        return SupervisionConfig.from_hyperparams(load_hyperparams(args.algo, ENV_ID, overrides))
+
+    supervision = supervision_from_args(args, default, overrides)
     run_dir = imitate(
         ImitationArgs(
             algo=args.algo,
@@ -487,7 +694,8 @@ def cmd_imitate(args: argparse.Namespace) -> int:
             loss=args.loss,
             label_margin_s=args.label_margin,
             seed=args.seed,
-            hyperparams=parse_overrides(args.hyperparams),
+            hyperparams=overrides,
+            supervision=supervision,
             out=args.out,
             overwrite=args.overwrite,
         )

@@ -23,7 +23,7 @@ same code. :func:`load_driver` turns a ``--model`` string into a driver:
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol, TypedDict
 
@@ -32,16 +32,16 @@ import numpy as np
 from agents.baselines import PlanDriver, RuleBasedDriver, tune_rule_based
 from agents.envs import EnvConfig
 from agents.features import ObservationFeatures
-from agents.forces import (
-    approach_action,
-    arrival_action,
-    curve_action,
-    force_to_action,
-    stop_action,
-)
 from agents.wrappers import ActionMap, base_action
 from limetime_env.efficiency_map import EfficiencyMap
 from limetime_env.route import Route
+from limetime_env.supervision import (
+    SUPERVISION_LAYERS,
+    SupervisionConfig,
+    Supervisor,
+    force_to_action,
+    is_supervised,
+)
 from limetime_env.vehicle import Vehicle
 
 if TYPE_CHECKING:
@@ -65,130 +65,110 @@ def current_route(env: Any) -> Route:
     return env.unwrapped.route
 
 
-SUPERVISION_LAYERS = ("approach", "hold", "arrival_guard", "curve_guard", "stop_guard")
-"""The supervision layers of :class:`SB3Driver`, in the order they act on an action:
-station-approach controller, hold deadband, arrival guard, braking-curve guard, stop guard."""
-
-
-@dataclass
 class SB3Driver:
-    """An SB3 model; observations are normalised with the run's VecNormalize statistics.
+    """An SB3 model: observation → action. Observations are normalised with the run's
+    VecNormalize statistics and extended by its :mod:`agents.features`; the network's output
+    is mapped to the environment's action by the run's :class:`~agents.wrappers.ActionMap` if
+    it used one.
 
-    Stop guard (``stop_guard``, on by default for every learned driver): in the last interval
-    the driver never requests more braking than stopping exactly at the stopping point needs
-    (:func:`agents.forces.stop_action`). The environment already adds the braking a train
-    lacks there (its stop protection), but braking a hair too much halts the train short of
-    the platform — a stall, the trip failed. A network's action is never exact to the 2e-5
-    that 1 cm in 500 m asks for, so a clone of the expert (which stops exactly) would fail
-    half its trips on that last action alone. With the guard the last interval is the
-    station-stopping controller's, as on real trains.
+    ``supervision`` names the layers of :mod:`limetime_env.supervision` that supervise the
+    network (the run's ``config.yml``; by default the stop, arrival and braking-curve guards,
+    without the station-approach controller and the hold deadband). The driver does not apply
+    them itself where the environment is wrapped: :func:`agents.evaluate.run_episode` drives
+    ``limetime_env.supervision.supervise(env, driver.supervision)``. A loop that steps a bare
+    environment (DAgger's learner states) gets the same layers from the driver
+    (:class:`~limetime_env.supervision.Supervisor`, bound at :meth:`reset`). Why each layer
+    exists:
 
-    Arrival guard (``arrival_guard``, on by default): in the second-to-last interval the driver
-    applies at least the action after which the exact stop still arrives by the deadline
-    (:func:`agents.forces.arrival_action`). The last interval's duration hangs on the speed it
-    is entered with (1 km/h less at 40 km/h costs 2.5 s over 500 m), so a network's small
-    speed error there decides punctuality within the 1 s tolerance.
+    * stop guard: braking a hair more than the exact stop halts the train short of the
+      platform — a stall, the trip failed — and a network's action is never exact to the 2e-5
+      that 1 cm in 500 m asks for;
+    * arrival guard: the last interval's duration hangs on the speed it is entered with (1 km/h
+      less at 40 km/h costs 2.5 s over 500 m), so a network's small speed error there decides
+      punctuality within the 1 s tolerance;
+    * braking-curve guard: the environment's protection looks one interval ahead only;
+    * hold deadband: the comfort term charges every change of force, so the jitter of a
+      network that means "keep the force" costs about 1 % of the objective;
+    * station-approach controller: the network chooses when to brake, the controller how hard.
 
-    Braking-curve guard (``curve_guard``, on by default): the driver never ends an interval
-    above the braking curve, from which full braking still keeps every later limit and stops
-    at the platform (:func:`agents.forces.curve_action`), as a train-protection system
-    supervises a driver; the environment's own protection looks one interval ahead only.
-
-    The guards only ever move an action by the least that their rule needs, and report nothing
-    to the environment: its ``interventions`` count stays the environment's own. Results show
-    learned drivers with and without the arrival and braking-curve guards.
-
-    Hold deadband (``hold_tolerance``, from the run's hyperparameters; 0 = off): an action
-    within that distance of the one that re-applies the previous force *is* that action. The
-    comfort term charges 0.5 MJ per kN of change, so the last-digit jitter of a network that
-    means "keep the force" (the expert's plans hold it for many intervals) would otherwise cost
-    ~1 % of the objective; train controllers have the same deadband (notches).
-
-    Station-approach controller (``approach_brake``, from the run's hyperparameters; 0 = off):
-    once the network brakes at least that share of the constant brake that stops the train at
-    the platform from here, and braking so still arrives by the deadline, the driver applies
-    that constant brake to the end of the trip (:func:`agents.forces.approach_action`): the
-    network chooses when to brake, the controller how hard.
-
-    ``supervision_counts`` counts, per layer of :data:`SUPERVISION_LAYERS`, the intervals of
-    the current episode in which that layer changed the action it was handed (reset by
-    :meth:`reset`), so evaluations can report how much of a trip the network drove itself.
+    The layers report nothing to the environment: its ``interventions`` count stays its own.
+    The constructor keywords ``hold_tolerance``, ``approach_brake``, ``stop_guard``,
+    ``arrival_guard`` and ``curve_guard`` change those fields of ``supervision``; afterwards
+    ``supervision`` is the one place that says which layers act (assign a new config to
+    change them).
     """
 
-    model: Any
-    obs_rms: Any = None
-    clip_obs: float = 10.0
-    epsilon: float = 1e-8
-    deterministic: bool = True
-    incremental: ActionMap | None = None
-    features: ObservationFeatures = field(default_factory=ObservationFeatures)
-    hold_tolerance: float = 0.0
-    approach_brake: float = 0.0
-    stop_guard: bool = True
-    arrival_guard: bool = True
-    curve_guard: bool = True
-    name: str = "sb3"
-    _env: Any = field(default=None, repr=False)
-    _approaching: bool = field(default=False, repr=False)
-    supervision_counts: dict[str, int] = field(
-        default_factory=lambda: dict.fromkeys(SUPERVISION_LAYERS, 0), repr=False
-    )
+    def __init__(
+        self,
+        model: Any,
+        obs_rms: Any = None,
+        clip_obs: float = 10.0,
+        epsilon: float = 1e-8,
+        deterministic: bool = True,
+        incremental: ActionMap | None = None,
+        features: ObservationFeatures | None = None,
+        supervision: SupervisionConfig | None = None,
+        name: str = "sb3",
+        *,
+        hold_tolerance: float | None = None,
+        approach_brake: float | None = None,
+        stop_guard: bool | None = None,
+        arrival_guard: bool | None = None,
+        curve_guard: bool | None = None,
+    ) -> None:
+        self.model = model
+        self.obs_rms = obs_rms
+        self.clip_obs = clip_obs
+        self.epsilon = epsilon
+        self.deterministic = deterministic
+        self.incremental = incremental
+        self.features = features if features is not None else ObservationFeatures()
+        self.name = name
+        given: dict[str, Any] = {
+            "hold_tolerance": hold_tolerance,
+            "approach_brake": approach_brake,
+            "stop_guard": stop_guard,
+            "arrival_guard": arrival_guard,
+            "curve_guard": curve_guard,
+        }
+        changes = {k: v for k, v in given.items() if v is not None}
+        self.supervision = replace(supervision or SupervisionConfig(), **changes)
+        self._env: Any = None
+        self._supervisor: Supervisor | None = None
+
+    def __repr__(self) -> str:
+        return f"SB3Driver(name={self.name!r}, supervision={self.supervision!r})"
 
     def reset(self, env: Any) -> None:
-        """Start of an episode (the incremental action reads the env's previous force)."""
+        """Start of an episode (the incremental action reads the env's previous force); a
+        bare environment gets the driver's own :class:`Supervisor`."""
         self._env = env
-        self._approaching = False
-        self.supervision_counts = dict.fromkeys(SUPERVISION_LAYERS, 0)
+        self._supervisor = None if is_supervised(env) else Supervisor(env, self.supervision)
 
     def supervision_layers(self) -> tuple[str, ...]:
         """The layers of :data:`SUPERVISION_LAYERS` that are switched on."""
-        on = {
-            "approach": self.approach_brake > 0.0,
-            "hold": self.hold_tolerance > 0.0,
-            "arrival_guard": self.arrival_guard,
-            "curve_guard": self.curve_guard,
-            "stop_guard": self.stop_guard,
-        }
-        return tuple(layer for layer in SUPERVISION_LAYERS if on[layer])
+        return self.supervision.layers()
 
-    def _count(self, layer: str, before: np.ndarray, after: np.ndarray) -> np.ndarray:
-        """``after``, counting ``layer`` when it differs from ``before``."""
-        if float(after[0]) != float(before[0]):
-            self.supervision_counts[layer] += 1
-        return after
+    @property
+    def supervision_counts(self) -> dict[str, int]:
+        """Per layer, the intervals of the episode in which the driver's own supervisor
+        changed the action (all 0 where the environment supervises)."""
+        if self._supervisor is None:
+            return dict.fromkeys(SUPERVISION_LAYERS, 0)
+        return self._supervisor.counts
 
     def act(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
         """``model.predict`` on the (normalised) observation, mapped to the environment's
-        action by the run's :class:`~agents.wrappers.ActionMap` if it used one."""
+        action by the run's :class:`~agents.wrappers.ActionMap` if it used one (then the
+        driver's own supervisor, on a bare environment)."""
         if self.features:
             obs = self.features.augment(obs, self._env, info)
         action = self._predict(obs)
         if self.incremental is not None:
             a = self.incremental.absolute(base_action(self._env, info), float(action[0]))
             action = np.array([a], dtype=np.float32)
-        if self.approach_brake > 0.0 and self._env is not None:
-            brake = approach_action(
-                self._env, info, float(action[0]), self.approach_brake, self._approaching
-            )
-            if brake is not None:
-                self._approaching = True
-                action = self._count("approach", action, np.array([brake], dtype=np.float32))
-        if self.hold_tolerance > 0.0 and self._env is not None:
-            base = base_action(self._env, info)
-            if base is not None and abs(float(action[0]) - base) <= self.hold_tolerance:
-                action = self._count("hold", action, np.array([base], dtype=np.float32))
-        if self.arrival_guard and self._env is not None:
-            floor = arrival_action(self._env, info, float(action[0]))
-            if floor is not None:
-                action = self._count("arrival_guard", action, np.array([floor], dtype=np.float32))
-        if self.curve_guard and self._env is not None:
-            ceiling = curve_action(self._env, info, float(action[0]))
-            if ceiling is not None:
-                action = self._count("curve_guard", action, np.array([ceiling], dtype=np.float32))
-        if self.stop_guard and self._env is not None:
-            floor = stop_action(self._env, info)
-            if floor is not None and action[0] < floor:
-                action = self._count("stop_guard", action, np.array([floor], dtype=np.float32))
+        if self._supervisor is not None:
+            action = self._supervisor.apply(action, info)
         return action
 
     def _predict(self, obs: np.ndarray) -> np.ndarray:
@@ -491,15 +471,16 @@ def load_run_driver(spec: str) -> SB3Driver:
             vec_normalize = pickle.load(fh)
         if vec_normalize.norm_obs:
             obs_rms = vec_normalize.obs_rms
-    params = _resolved(run_dir)
+    config = run_config(run_dir)
+    params = config.get("hyperparams") or {}
     incremental = ActionMap.of(params.get("incremental_action"))
     return SB3Driver(
         model,
         obs_rms,
         incremental=incremental,
         features=ObservationFeatures.from_params(params),
+        supervision=config_supervision(config),
         name=str(spec),
-        **driver_options(params),
     )
 
 
@@ -512,20 +493,39 @@ class DriverOptions(TypedDict):
 
 def driver_options(params: dict[str, Any]) -> DriverOptions:
     """The :class:`SB3Driver` options a run's hyperparameters set (hold deadband,
-    station-approach controller)."""
-    share = float(params.get("approach_brake") or 0.0)
-    if not 0.0 <= share <= 1.0:
-        raise ValueError(
-            f"hyperparameter approach_brake must be in [0, 1] (0 = off), got {share!r}"
-        )
-    return {"hold_tolerance": float(params.get("hold_tolerance") or 0.0), "approach_brake": share}
+    station-approach controller; :meth:`SupervisionConfig.from_hyperparams`)."""
+    cfg = SupervisionConfig.from_hyperparams(params)
+    return {"hold_tolerance": cfg.hold_tolerance, "approach_brake": cfg.approach_brake}
 
 
-def _resolved(run_dir: Path) -> dict[str, Any]:
-    """The resolved hyperparameters of a run (``config.yml``), or ``{}``."""
+SUPERVISION_KEY = "supervision"
+"""The section of a run's ``config.yml`` that records its :class:`SupervisionConfig`."""
+
+
+def config_supervision(config: dict[str, Any]) -> SupervisionConfig:
+    """The supervision a run's ``config.yml`` data records: its ``supervision`` section
+    (:meth:`SupervisionConfig.from_dict`), else what its hyperparameters set
+    (:meth:`SupervisionConfig.from_hyperparams`: a run folder without the section).
+
+    Raises:
+        ValueError: A section with unknown keys or bad values (named).
+    """
+    section = config.get(SUPERVISION_KEY)
+    if section is not None:
+        return SupervisionConfig.from_dict(section)
+    return SupervisionConfig.from_hyperparams(config.get("hyperparams") or {})
+
+
+def with_supervision(config: dict[str, Any], supervision: SupervisionConfig) -> dict[str, Any]:
+    """``config`` (a run's ``config.yml`` data) with its ``supervision`` section set."""
+    return {**config, SUPERVISION_KEY: supervision.to_dict()}
+
+
+def run_config(run_dir: Path) -> dict[str, Any]:
+    """A run's ``config.yml`` data, or ``{}``."""
     path = run_dir / "config.yml"
     if not path.exists():
         return {}
     import yaml
 
-    return (yaml.safe_load(path.read_text()) or {}).get("hyperparams", {})
+    return yaml.safe_load(path.read_text()) or {}

@@ -53,8 +53,11 @@ where the episode ended — ``end_position_m``, ``end_time_s`` —, the battery 
 ``energy_used_MJ``, whatever its status, and the worst ``overspeed_mps`` and ``overrun_mps``),
 with the speed profile (``positions_m``, ``speeds_mps``, ``times_s`` at the nodes), the
 forces (``forces_N``) and, for drivers with supervision layers
-(:class:`agents.drivers.SB3Driver`), ``supervision``: per layer the intervals in which it changed
-the action (``null`` for drivers without such layers).
+(:class:`agents.drivers.SB3Driver`, driving the environment wrapped in
+:func:`limetime_env.supervision.supervise`), ``supervision``: per layer of
+:data:`limetime_env.supervision.SUPERVISION_LAYERS` the intervals in which it changed the action
+(``info["supervision_counts"]``; all 0 with every layer off, ``null`` for drivers without
+layers).
 
 Evaluation suites (fixed, versioned sets of routes, vehicles and maps) are run by
 :mod:`agents.suites`.
@@ -75,6 +78,7 @@ from agents.drivers import Driver, PlanDriver, current_route, route_key
 from agents.drivers import solve_exact_plan as _solve
 from agents.envs import EnvConfig
 from limetime_env.route import Route
+from limetime_env.supervision import SupervisionConfig, is_supervised, supervise
 
 ON_TIME_TOL_S = 1.0
 """The on-time rule of evaluated drivers [s]: a trip arriving at most this long after the
@@ -271,7 +275,15 @@ def summary_verdict(eps: tuple[EpisodeResult, ...] | list[EpisodeResult]) -> str
 def run_episode(
     driver: Driver, env: gym.Env, seed: int | None = None, options: dict[str, Any] | None = None
 ) -> tuple[EpisodeResult, Route]:
-    """Drive one episode; returns its result (without the expert comparison) and its route."""
+    """Drive one episode; returns its result (without the expert comparison) and its route.
+
+    A driver with a ``supervision`` config (:class:`agents.drivers.SB3Driver`) drives ``env``
+    wrapped in its layers (:func:`limetime_env.supervision.supervise`, unless ``env`` is
+    supervised already); the result's ``supervision`` is the last ``info``'s per-layer counts.
+    """
+    supervision = getattr(driver, "supervision", None)
+    if isinstance(supervision, SupervisionConfig) and not is_supervised(env):
+        env = supervise(env, supervision)  # the wrappers stay open: the caller closes env
     obs, info = env.reset(seed=seed, options=options)
     route = current_route(env)
     driver.reset(env)
@@ -285,7 +297,9 @@ def run_episode(
         infos.append(info)
         done = terminated or truncated
     result = _episode_result(route, infos, total)
-    counts = getattr(driver, "supervision_counts", None)
+    counts = infos[-1].get("supervision_counts")
+    if counts is None:  # a driver that supervises itself, if any
+        counts = getattr(driver, "supervision_counts", None)
     if counts is not None:
         result = _with(result, supervision={k: int(v) for k, v in counts.items()})
     return result, route

@@ -23,10 +23,12 @@ time_pressure  ``true``: append the time-pressure feature to the observation
 route_preview  ``true``: append the route preview (required speed, rest-of-route and
                distance-window gradients and limits; :mod:`agents.features`)
 hold_tolerance action change [action units] below which a learned driver holds the previous
-               force exactly at evaluation (:class:`agents.drivers.SB3Driver`)
+               force exactly at evaluation (the ``hold`` layer of
+               :mod:`limetime_env.supervision`)
 approach_brake share θ in [0, 1] (0 = off): once the network brakes at least θ of the
                constant brake that stops at the platform from there, a learned driver
-               applies that constant brake to the end (:func:`agents.forces.approach_action`)
+               applies that constant brake to the end (the ``approach`` layer,
+               :func:`limetime_env.supervision.approach_action`)
 env_kwargs     extra ``gym.make`` arguments of the *training* environments only, e.g.
                ``{reward_weights: {stall: 1000}}`` (reward shaping); evaluation always uses
                the environment's defaults, so every reported number is on the same scale

@@ -15,8 +15,9 @@ here; they are small on purpose.)
   averaged at evaluation (:class:`agents.drivers.EnsembleModel`).
 
 The cloned model is an ordinary SB3 model of the chosen algorithm, saved as a run folder
-(``model.zip`` + ``args.json``), so ``limetime evaluate --model DIR`` scores it and
-``limetime train --init-from DIR`` fine-tunes it with PPO or SAC.
+(``model.zip`` + ``args.json``; ``config.yml`` records the supervision of its driver), so
+``limetime evaluate --model DIR`` scores it and ``limetime train --init-from DIR`` fine-tunes it
+with PPO or SAC.
 """
 
 from __future__ import annotations
@@ -35,13 +36,21 @@ import yaml
 
 from agents.callbacks import save_model
 from agents.demonstrations import Demonstrations, collect_demonstrations, learner_states
-from agents.drivers import MEMBERS_DIR, Driver, SB3Driver
+from agents.drivers import (
+    MEMBERS_DIR,
+    Driver,
+    SB3Driver,
+    config_supervision,
+    run_config,
+    with_supervision,
+)
 from agents.envs import EnvConfig
 from agents.features import FeatureWrapper, ObservationFeatures
 from agents.hyperparams import ALGOS, ENV_ID, algo_kwargs, load_hyperparams
 from agents.train import TrainArgs, clear_run
 from agents.wrappers import ActionMap
 from limetime_env.cliutil import atomic_write_text, output_dir
+from limetime_env.supervision import SupervisionConfig
 
 
 @dataclass(frozen=True)
@@ -232,8 +241,7 @@ def dagger(
     log: Any = print,
     mapping: ActionMap | None = None,
     features: ObservationFeatures | None = None,
-    hold_tolerance: float = 0.0,
-    approach_brake: float = 0.0,
+    supervision: SupervisionConfig | None = None,
     on_round: Callable[[Demonstrations, list[dict[str, Any]]], None] | None = None,
 ) -> tuple[Demonstrations, list[dict[str, Any]]]:
     """DAgger from initial demonstrations; ``model`` is trained in place.
@@ -249,8 +257,9 @@ def dagger(
         log: Where progress lines go.
         mapping: The learner's incremental action map, if any.
         features: The learner's extra observation entries (:mod:`agents.features`).
-        hold_tolerance: The learner's hold deadband (:class:`agents.drivers.SB3Driver`).
-        approach_brake: The learner's station-approach controller (the same).
+        supervision: The supervision of the learner as it drives
+            (:class:`agents.drivers.SB3Driver`; default: the three guards, no controller,
+            no deadband).
         on_round: Called with the aggregated demonstrations and the history so far after
             every finished round (round 0, the first fit, included), e.g. to save them.
 
@@ -269,8 +278,7 @@ def dagger(
             model,
             incremental=mapping,
             features=features or ObservationFeatures(),
-            hold_tolerance=hold_tolerance,
-            approach_brake=approach_brake,
+            supervision=supervision,
             name="learner",
         )
         if cfg.labelling == "tail":
@@ -335,9 +343,16 @@ def save_clone(
     method: str,
     details: dict[str, Any],
     hyperparams: dict[str, Any] | None = None,
+    supervision: SupervisionConfig | None = None,
 ) -> Path:
-    """Write a cloned model as a run folder (``model.zip``, ``args.json``, ``imitation.json``),
-    each file atomically. The caller checks the folder first (``output_dir``)."""
+    """Write a cloned model as a run folder (``model.zip``, ``args.json``, ``config.yml``,
+    ``imitation.json``), each file atomically. The caller checks the folder first
+    (``output_dir``).
+
+    ``supervision`` is recorded in ``config.yml`` as the supervision of the clone's driver
+    (:func:`agents.drivers.config_supervision` reads it back); ``None``: what the
+    hyperparameters set (:meth:`~limetime_env.supervision.SupervisionConfig.from_hyperparams`).
+    """
     run_dir = Path(out)
     run_dir.mkdir(parents=True, exist_ok=True)
     save_model(model, run_dir / "model.zip")
@@ -353,18 +368,18 @@ def save_clone(
     }
     atomic_write_text(run_dir / "args.json", json.dumps(args, indent=1))
     params = load_hyperparams(algo, ENV_ID, hyperparams)
+    if supervision is None:
+        supervision = SupervisionConfig.from_hyperparams(params)
+    data = {
+        "env_id": ENV_ID,
+        "algo": algo,
+        "hyperparams": params,
+        "env": config.to_dict(),
+        "method": method,
+    }
     atomic_write_text(
         run_dir / "config.yml",
-        yaml.safe_dump(
-            {
-                "env_id": ENV_ID,
-                "algo": algo,
-                "hyperparams": params,
-                "env": config.to_dict(),
-                "method": method,
-            },
-            sort_keys=False,
-        ),
+        yaml.safe_dump(with_supervision(data, supervision), sort_keys=False),
     )
     atomic_write_text(
         run_dir / "imitation.json",
@@ -389,6 +404,7 @@ def fit_ensemble(
     seed: int = 0,
     log: Any = print,
     overwrite: bool = False,
+    supervision: SupervisionConfig | None = None,
 ) -> Path:
     """``members`` fresh networks fit on the aggregated demonstrations of the clone ``source``
     (a BC or DAgger run folder with ``demonstrations.npz``), written as one run folder whose
@@ -400,7 +416,9 @@ def fit_ensemble(
     energy and in the comfort term's force changes. ``model.zip`` is the first member (what
     ``limetime train --init-from`` fine-tunes); the others are ``members/<j>.zip``.
 
-    ``out`` must be absent or empty unless ``overwrite`` (checked before any fit).
+    ``out`` must be absent or empty unless ``overwrite`` (checked before any fit). The
+    ensemble's driver has the supervision ``supervision`` (default: the source clone's,
+    :func:`agents.drivers.config_supervision`), recorded in its ``config.yml``.
 
     Raises:
         ValueError: Fewer than 2 members or epochs < 1, ``source`` is not a clone with
@@ -418,6 +436,8 @@ def fit_ensemble(
             "demonstrations.npz, as `limetime imitate` writes)"
         )
     output_dir(out, option="--out", overwrite=overwrite)
+    if supervision is None:
+        supervision = config_supervision(run_config(source))
     run = TrainArgs.from_run(source)  # a clone's args.json is a run's (save_clone)
     config, hyperparams, algo = run.env_config, dict(run.hyperparams), run.algo
     params = load_hyperparams(algo, ENV_ID, hyperparams)
@@ -451,5 +471,6 @@ def fit_ensemble(
             "wall_s": round(time.perf_counter() - start, 2),
         },
         hyperparams=hyperparams,
+        supervision=supervision,
     )
     return run_dir

@@ -26,7 +26,7 @@ import numpy as np
 import torch
 
 from agents.demonstrations import collect_demonstrations, random_start
-from agents.drivers import PlanOnceExpert, driver_options
+from agents.drivers import PlanOnceExpert
 from agents.envs import EnvConfig
 from agents.evaluate import ExpertReferences
 from agents.features import ObservationFeatures
@@ -44,13 +44,18 @@ from agents.train import clear_run
 from agents.wrappers import ActionMap
 from limetime_env.cliutil import UsageError, atomic_write_text, output_dir, show
 from limetime_env.route import Route
+from limetime_env.supervision import SupervisionConfig
 
 
 @dataclass(frozen=True)
 class ImitationArgs:
     """Arguments of ``limetime imitate`` (stored in the clone's ``imitation.json``).
 
-    ``overwrite`` lets :func:`imitate` write into a non-empty ``out`` (files are replaced)."""
+    ``supervision`` supervises the learner in the DAgger rounds and is recorded in the
+    clone's ``config.yml`` (:func:`clone_supervision`; ``None``: what the hyperparameters
+    ``approach_brake`` and ``hold_tolerance`` set, with the three guards on; given, it replaces
+    what those two set). ``overwrite`` lets :func:`imitate` write into a non-empty ``out``
+    (files are replaced)."""
 
     out: str
     algo: str = "ppo"
@@ -75,9 +80,16 @@ class ImitationArgs:
     loss: str = "mse"
     seed: int = 0
     hyperparams: dict[str, Any] = field(default_factory=dict)
+    supervision: SupervisionConfig | None = None
     overwrite: bool = False
 
     def __post_init__(self) -> None:
+        if isinstance(self.supervision, dict):  # as imitation.json stores it
+            object.__setattr__(self, "supervision", SupervisionConfig.from_dict(self.supervision))
+        elif self.supervision is not None and not isinstance(self.supervision, SupervisionConfig):
+            raise UsageError(
+                f"supervision must be a SupervisionConfig or its dict, got {show(self.supervision)}"
+            )
         for name, least in _COUNTS.items():
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < least:
@@ -109,6 +121,14 @@ _COUNTS = {  # field -> least value
 }
 
 
+def clone_supervision(args: ImitationArgs, params: dict[str, Any]) -> SupervisionConfig:
+    """The supervision of the clone's driver: ``args.supervision``, else what the resolved
+    hyperparameters ``params`` set."""
+    if args.supervision is not None:
+        return args.supervision
+    return SupervisionConfig.from_hyperparams(params)
+
+
 def expert_start_sampler(
     config: EnvConfig, references: ExpertReferences | None = None, spread: float = 0.25
 ) -> Callable[[np.random.Generator, Route], dict[str, Any]]:
@@ -137,10 +157,11 @@ def imitate(args: ImitationArgs, log: Callable[[str], None] = print) -> Path:
     check_overrides(args.algo, args.hyperparams)
     params = load_hyperparams(args.algo, ENV_ID, args.hyperparams)
     check_hyperparams(args.algo, params)
+    clone_supervision(args, params)  # the hyperparameters' layers, named if out of range
     config = args.env_config
     config.check()
     clear_run(run_dir)  # an earlier run's results (only with overwrite can there be any)
-    progress = _Progress(run_dir, args, log)
+    progress = _Progress(run_dir, args, log, clone_supervision(args, params))
     try:
         return _imitate(args, params, progress, log)
     except KeyboardInterrupt:
@@ -151,8 +172,15 @@ def imitate(args: ImitationArgs, log: Callable[[str], None] = print) -> Path:
 class _Progress:
     """The parts of an :func:`imitate` run finished so far, kept in its run folder."""
 
-    def __init__(self, run_dir: Path, args: ImitationArgs, log: Callable[[str], None]) -> None:
+    def __init__(
+        self,
+        run_dir: Path,
+        args: ImitationArgs,
+        log: Callable[[str], None],
+        supervision: SupervisionConfig,
+    ) -> None:
         self.run_dir, self.args, self.log = run_dir, args, log
+        self.supervision = supervision
         self.pairs: int | None = None  # pairs in demonstrations.npz
         self.clone_part: str | None = None  # the part the saved clone finished
         self.start = time.perf_counter()
@@ -184,6 +212,7 @@ class _Progress:
                 "finished": finished,
             },
             hyperparams=args.hyperparams,
+            supervision=self.supervision,
         )
         atomic_write_text(run_dir / "command.txt", _command(args) + "\n")
         return run_dir
@@ -214,7 +243,6 @@ def _imitate(
     config = args.env_config
     mapping = ActionMap.of(params.get("incremental_action"))
     features = ObservationFeatures.from_params(params)
-    options = driver_options(params)
     expert = PlanOnceExpert(
         config.vehicle_obj(), config.map_obj(), deadline_margin=args.label_margin_s
     )
@@ -276,7 +304,7 @@ def _imitate(
             log,
             mapping,
             features,
-            **options,
+            supervision=progress.supervision,
             on_round=keep_round,
         )
         history += rounds
@@ -381,4 +409,8 @@ def _command(args: ImitationArgs) -> str:
         parts.append("--random-starts")
     for key, value in args.hyperparams.items():
         parts += ["--hyperparams", f"{key}={json.dumps(value)}"]
+    if args.supervision is not None:
+        from agents.cli import supervision_flags
+
+        parts += supervision_flags(args.supervision)
     return shlex.join(parts)

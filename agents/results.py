@@ -71,6 +71,7 @@ from agents.results_args import (
     check_out,
     experiment_from_args,
     part_record,
+    sweep_supervision,
 )
 from limetime_env._validate import json_ready
 from limetime_env.cliutil import (
@@ -87,6 +88,16 @@ __all__ = ["PARTS", "add_arguments", "finished_clone", "report", "run_results"]
 
 
 # ------------------------------------------------------------------- the runs of each part
+STOP_GUARD_ONLY: dict[str, Any] = {"arrival_guard": False, "curve_guard": False}
+"""A learned driver's supervision changes of the rows "stop guard only"."""
+
+NO_HOLD: dict[str, Any] = {"hold_tolerance": 0.0}
+"""... of the rows "no hold deadband"."""
+
+NO_APPROACH: dict[str, Any] = {"approach_brake": 0.0}
+"""... of the rows "no approach controller"."""
+
+
 def rl_args(config: ExperimentConfig, out: Path) -> Any:
     """The :class:`agents.train.TrainArgs` of the ``rl`` part's run in ``out``."""
     from agents.train import TrainArgs
@@ -205,7 +216,14 @@ def part_rl(out: Path, config: ExperimentConfig) -> dict[str, Any]:
     best = f"{run_dir}/best"
     rows = [
         _evaluate(best, env, route, refs, f"{algo} (best eval)", keep),
-        _evaluate(best, env, route, refs, f"{algo} (best eval), stop guard only", guards=False),
+        _evaluate(
+            best,
+            env,
+            route,
+            refs,
+            f"{algo} (best eval), stop guard only",
+            supervision=STOP_GUARD_ONLY,
+        ),
         _evaluate(str(run_dir), env, route, refs, f"{algo} (final)", keep),
     ]
     for spec in ("expert", "plan", "plan:limetime", "baseline:rule"):
@@ -245,10 +263,12 @@ def part_imitation(out: Path, config: ExperimentConfig) -> dict[str, Any]:
     walls["bc_wall_s"] = round(time.perf_counter() - start, 1)
     rows.append(_evaluate(str(bc_dir), env, route, refs, "bc", keep))
     rows.append(
-        _evaluate(str(dg_dir), env, route, refs, "bc+dagger, no hold deadband", no_hold=True)
+        _evaluate(str(dg_dir), env, route, refs, "bc+dagger, no hold deadband", supervision=NO_HOLD)
     )
     rows.append(
-        _evaluate(str(dg_dir), env, route, refs, "bc+dagger, stop guard only", guards=False)
+        _evaluate(
+            str(dg_dir), env, route, refs, "bc+dagger, stop guard only", supervision=STOP_GUARD_ONLY
+        )
     )
     start = time.perf_counter()
     ft_dir = train(finetune_args(config, out, dg_dir))
@@ -295,21 +315,43 @@ def part_random(out: Path, config: ExperimentConfig) -> dict[str, Any]:
     names = _routes_label(routes)
     keep: list[Evaluation] = []
     rows = [_evaluate(ens, env, routes, refs, f"ensemble-random (routes {names})", keep)]
-    rows.append(_evaluate(ens, env, routes, refs, "ensemble, stop guard only", guards=False))
-    rows.append(_evaluate(ens, env, routes, refs, "ensemble, no hold deadband", no_hold=True))
-    rows.append(_evaluate(ens, env, routes, refs, "ensemble, no approach controller", share=0))
+    rows.append(
+        _evaluate(ens, env, routes, refs, "ensemble, stop guard only", supervision=STOP_GUARD_ONLY)
+    )
+    rows.append(
+        _evaluate(ens, env, routes, refs, "ensemble, no hold deadband", supervision=NO_HOLD)
+    )
+    rows.append(
+        _evaluate(
+            ens, env, routes, refs, "ensemble, no approach controller", supervision=NO_APPROACH
+        )
+    )
     for route in routes:
         rows.append(_evaluate(ens, env, [route], refs, "ensemble-random"))
     rows.append(_evaluate(single, env, routes, refs, "dagger-random (one network)", keep))
     rows.append(
-        _evaluate(single, env, routes, refs, "dagger-random, no approach controller", share=0)
+        _evaluate(
+            single,
+            env,
+            routes,
+            refs,
+            "dagger-random, no approach controller",
+            supervision=NO_APPROACH,
+        )
     )
     rows.append(_evaluate("baseline:rule", env, routes, refs, f"baseline:rule ({names})", keep))
     held_out = held_out_routes(config)
     label = f"({len(held_out)} held-out random)"
     rows.append(_evaluate(ens, env, held_out, refs, f"ensemble-random {label}"))
     rows.append(
-        _evaluate(ens, env, held_out, refs, f"ensemble {label}, stop guard only", guards=False)
+        _evaluate(
+            ens,
+            env,
+            held_out,
+            refs,
+            f"ensemble {label}, stop guard only",
+            supervision=STOP_GUARD_ONLY,
+        )
     )
     rows.append(_evaluate(single, env, held_out, refs, f"dagger-random {label}"))
     rows.append(_evaluate("baseline:rule", env, held_out, refs, f"baseline:rule {label}"))
@@ -343,7 +385,8 @@ def _routes_label(routes: list[str]) -> str:
 def finished_clone(run_dir: Path, args: Any) -> bool:
     """Whether ``run_dir`` holds a finished clone (model, demonstrations, ``imitation.json``)
     made with exactly the arguments ``args`` (:class:`agents.pipeline.ImitationArgs`; its
-    ``overwrite`` is about the folder, not the clone, and is not compared)."""
+    ``overwrite`` is about the folder, not the clone, and is not compared; a field the
+    recorded arguments lack, as written before it existed, counts as its default)."""
     files = ("model.zip", "demonstrations.npz", "args.json", "imitation.json")
     if not all((run_dir / f).exists() for f in files):
         return False
@@ -354,7 +397,8 @@ def finished_clone(run_dir: Path, args: Any) -> bool:
     if not isinstance(recorded, dict):
         return False
     wanted = json.loads(json.dumps(asdict(args), default=str))
-    recorded = {k: v for k, v in recorded.items() if k != "overwrite"}
+    defaults = json.loads(json.dumps(asdict(type(args)(out=args.out)), default=str))
+    recorded = {k: v for k, v in {**defaults, **recorded}.items() if k != "overwrite"}
     return recorded == {k: v for k, v in wanted.items() if k != "overwrite"}
 
 
@@ -388,13 +432,15 @@ def approach_sweep(
     shares: list[float] | None = None,
     n_routes: int | None = None,
     config: ExperimentConfig | None = None,
+    supervision: dict[str, Any] | None = None,
 ) -> str:
     """The table of a learned driver (run folder ``spec``) with its station-approach
     controller at each of ``shares`` (default: the config's ``random.sweep_shares``; 0 = off;
-    :func:`agents.forces.approach_action`) on :func:`validation_routes` — how the random
-    clone's ``approach_brake`` is chosen::
+    :func:`limetime_env.supervision.approach_action`) on :func:`validation_routes` — how the
+    random clone's ``approach_brake`` is chosen; ``supervision`` changes the driver's other
+    layers (fields of :class:`~limetime_env.supervision.SupervisionConfig`) for every row::
 
-        limetime results --approach-sweep DIR
+        limetime results --approach-sweep DIR [--no-stop-guard ...]
     """
     import torch
 
@@ -405,7 +451,9 @@ def approach_sweep(
     routes = validation_routes(config, n_routes)
     rows = []
     for share in config.random.sweep_shares if shares is None else shares:
-        row = _evaluate(spec, env, routes, refs, f"approach_brake {share:g}", share=share)
+        label = f"approach_brake {share:g}"
+        changes = {**(supervision or {}), "approach_brake": share}
+        row = _evaluate(spec, env, routes, refs, label, supervision=changes)
         rows.append(row)
     return comparison_table(rows)
 
@@ -417,24 +465,17 @@ def _evaluate(
     refs: ExpertReferences,
     label: str,
     keep: list[Evaluation] | None = None,
-    no_hold: bool = False,
-    guards: bool = True,
-    share: float | None = None,
+    supervision: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
-    """The summary row of ``spec`` (its evaluation appended to ``keep`` for the figures;
-    ``no_hold`` switches a learned driver's hold deadband off, ``guards=False`` its arrival
-    and braking-curve guards (the stop guard stays), to show what they do; ``share`` sets its
-    station-approach controller's share, 0 = off)."""
-    from agents.drivers import SB3Driver, load_driver
+    """The summary row of ``spec`` (its evaluation appended to ``keep`` for the figures);
+    ``supervision`` changes a learned driver's own supervision (fields of
+    :class:`~limetime_env.supervision.SupervisionConfig`, e.g. :data:`STOP_GUARD_ONLY`), to
+    show what its layers do."""
+    from agents.cli import apply_supervision
+    from agents.drivers import load_driver
 
     driver = load_driver(spec, config)
-    if isinstance(driver, SB3Driver):  # only learned drivers have supervision layers
-        if no_hold:
-            driver.hold_tolerance = 0.0
-        if share is not None:
-            driver.approach_brake = share
-        if not guards:
-            driver.arrival_guard = driver.curve_guard = False
+    apply_supervision(supervision or {}, driver)
     evaluation = evaluate_on_routes(driver, config, routes, refs, 1, name=label)
     if keep is not None:
         keep.append(evaluation)
@@ -674,8 +715,9 @@ def main(argv: list[str] | None = None) -> int:
 def run_from_args(args: argparse.Namespace) -> int:
     """Run what the options of :func:`add_arguments` ask for (the config resolved first)."""
     config = experiment_from_args(args)
+    changes = sweep_supervision(args)
     if args.approach_sweep:
-        print(approach_sweep(args.approach_sweep, config=config))
+        print(approach_sweep(args.approach_sweep, config=config, supervision=changes))
         return 0
     run_results(
         Path(args.out), only=args.only, overwrite=getattr(args, "overwrite", False), config=config

@@ -6,7 +6,10 @@ that ``limetime --help`` can build this sub-command's parser, and ``--config`` i
 without the heavy imports of :mod:`agents.results`.
 
 ``--config FILE|NAME`` names the experiment (:mod:`agents.experiments`; default: the shipped
-``headline``), ``--profile NAME`` one of its profiles, ``--quick`` its ``quick`` profile.
+``headline``), ``--profile NAME`` one of its profiles, ``--quick`` its ``quick`` profile. The
+supervision options of ``limetime evaluate`` (:func:`agents.cli.supervision_options`) change the
+driver of ``--approach-sweep`` (:func:`sweep_supervision`); a results run's drivers are
+supervised as its experiment says (their hyperparameters, and the rows that switch layers off).
 
 A results run is resumable: each part writes ``<out>/<part>.json`` only once it has finished,
 so ``--out`` may be
@@ -27,6 +30,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+from agents.cli import supervision_changes, supervision_given, supervision_options
 from agents.experiments import (
     DEFAULT_EXPERIMENT,
     QUICK_PROFILE,
@@ -80,11 +84,43 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "the config's random.sweep_shares on its random.validation_routes random routes (how "
         "the random clone's share is chosen)",
     )
+    supervision_options(
+        parser,
+        "supervision of the --approach-sweep driver (limetime_env.supervision; default: the "
+        "run's; the sweep sets --approach-brake itself)",
+    )
     add_overwrite(
         parser,
         "the parts already finished in --out (run them again), or write into a non-empty "
         "folder that holds no results run",
     )
+
+
+def sweep_supervision(args: argparse.Namespace) -> dict[str, Any]:
+    """The supervision changes (:func:`agents.cli.supervision_changes`) of the
+    ``--approach-sweep`` driver: ``{}`` unless an option of
+    :func:`agents.cli.supervision_options` is given.
+
+    Raises:
+        UsageError: A supervision option without ``--approach-sweep`` (a results run's
+            supervision is its experiment's), ``--approach-brake`` or ``--no-supervision``
+            beside it (the sweep sets the share), or contradicting options.
+    """
+    if not supervision_given(args):
+        return {}
+    if not getattr(args, "approach_sweep", None):
+        raise UsageError(
+            "the supervision options (--no-supervision, --no-stop-guard, ...) apply to "
+            "--approach-sweep only: a results run supervises its drivers as its experiment "
+            "says (--config); drop them, or evaluate a run folder with limetime evaluate"
+        )
+    if args.approach_brake is not None or args.no_supervision:
+        flag = "--approach-brake" if args.approach_brake is not None else "--no-supervision"
+        raise UsageError(
+            f"{flag} beside --approach-sweep: the sweep sets the station-approach share itself "
+            "(random.sweep_shares of the config); drop it"
+        )
+    return supervision_changes(args)
 
 
 def experiment_from_args(args: argparse.Namespace) -> ExperimentConfig:

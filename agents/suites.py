@@ -427,8 +427,8 @@ class SuiteRunner:
         expert: Compare with the exact expert's replayed plan (``gap_pct``); without it the
             gaps are ``null``.
         progress: A progress bar on stderr (tqdm; off where stderr is not a terminal).
-        configure: Called with every driver once it is loaded (``--no-guards`` and
-            ``--approach-brake`` set the learned drivers' layers there).
+        configure: Called with every driver once it is loaded (the supervision options of
+            ``limetime evaluate`` set the learned drivers' layers there).
         settings: What the caller changed about the drivers (recorded in each result).
     """
 
@@ -476,6 +476,8 @@ class SuiteRunner:
         """:func:`suite_result` of ``--model spec`` on every item of ``suite``."""
         from tqdm import tqdm
 
+        from agents.drivers import SB3Driver
+
         rows = []
         layers: tuple[str, ...] | None = None
         start = time.perf_counter()
@@ -489,8 +491,8 @@ class SuiteRunner:
         for item in items:
             row, driver = self._drive(spec, item)
             rows.append(row)
-            if layers is None and hasattr(driver, "supervision_layers"):
-                layers = tuple(driver.supervision_layers())
+            if layers is None and isinstance(driver, SB3Driver):
+                layers = driver.supervision.layers()
         wall = time.perf_counter() - start
         settings = {"env_kwargs": dict(self.env_kwargs), "expert_reference": self.expert}
         return suite_result(suite, spec, rows, layers, {**settings, **self.settings}, wall)
@@ -662,7 +664,7 @@ def _supervision(rows: list[dict[str, Any]], layers: tuple[str, ...] | None) -> 
     counted = [r["supervision"] for r in rows if r["supervision"] is not None]
     if layers is None and not counted:
         return None
-    from agents.drivers import SUPERVISION_LAYERS
+    from limetime_env.supervision import SUPERVISION_LAYERS
 
     actions = {k: sum(c.get(k, 0) for c in counted) for k in SUPERVISION_LAYERS}
     return {

@@ -7,7 +7,9 @@ Run folder (``--out DIR``)::
       vecnormalize.pkl      VecNormalize statistics, where ``normalize`` is set
       best_model.zip        best evaluation so far (see :class:`agents.callbacks.EvalHistory`)
       args.json             the :class:`TrainArgs` (``limetime train --from-run DIR`` reruns them)
-      config.yml            resolved hyperparameters, environment, versions, n_envs, timesteps
+      config.yml            resolved hyperparameters, environment, versions, n_envs, timesteps,
+                            and the supervision of the run's driver (``supervision``:
+                            :class:`~limetime_env.supervision.SupervisionConfig`)
       command.txt           the command line that reproduces the run
       evaluations.csv/json  evaluation history (timesteps, objective, gap, on-time rate, ...)
       summary.json          final evaluation (the keys of :mod:`agents.evaluate`), or after
@@ -43,7 +45,7 @@ import numpy as np
 import yaml
 
 from agents.callbacks import save_model, save_vec_normalize
-from agents.drivers import MEMBERS_DIR, SB3Driver, driver_options
+from agents.drivers import MEMBERS_DIR, SB3Driver, with_supervision
 from agents.envs import EnvConfig, check_env_kwargs, make_vec
 from agents.evaluate import Evaluation, ExpertReferences, evaluate_on_routes
 from agents.features import ObservationFeatures
@@ -55,9 +57,17 @@ from agents.hyperparams import (
     check_overrides,
     load_hyperparams,
 )
+from agents.vec_env import (
+    NATIVE_N_ENVS,
+    VEC_ENV_CHOICES,
+    check_native,
+    make_native_vec,
+    many_env_hyperparams,
+)
 from agents.wrappers import ActionMap
 from limetime_env.cliutil import UsageError, atomic_write_text, output_dir, show
 from limetime_env.route import Route
+from limetime_env.supervision import SupervisionConfig
 
 DEFAULT_EVAL_FREQ = 20_000
 """Environment steps between evaluations."""
@@ -78,7 +88,8 @@ class TrainArgs:
         n_envs: Parallel environments; ``None`` takes ``n_envs`` of the file.
         hyperparams: Overrides ``{key: value}`` (dotted keys allowed).
         init_from: Run folder whose policy weights start this run (fine-tuning a clone).
-        vec_env: ``dummy`` or ``subproc``.
+        vec_env: ``dummy``, ``subproc`` or ``native`` (:mod:`agents.vec_env`: the native
+            vector environment, ``n_envs`` default 256, hyperparameters sized for many envs).
         eval_freq: Environment steps between evaluations.
         eval_episodes: Episodes per evaluation (one per evaluation route for random routes).
         eval_routes: Routes of the evaluation; ``None``: the training route, or for random
@@ -87,6 +98,10 @@ class TrainArgs:
         progress: Show a progress bar.
         env_kwargs: Further ``gym.make`` arguments.
         expert_reference: Compare evaluations with the exact expert (``gap_pct``).
+        supervision: The supervision layers of the run's driver, in its evaluations and in
+            its ``config.yml`` (:func:`run_supervision`); ``None``: what the hyperparameters
+            ``approach_brake`` and ``hold_tolerance`` set, with the three guards on. Given, it
+            replaces what those two hyperparameters set. Training itself is not supervised.
         overwrite: Replace the run in a non-empty ``out`` (not stored in ``args.json``).
     """
 
@@ -108,9 +123,16 @@ class TrainArgs:
     progress: bool = True
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     expert_reference: bool = True
+    supervision: SupervisionConfig | None = None
     overwrite: bool = False
 
     def __post_init__(self) -> None:
+        if isinstance(self.supervision, dict):  # as args.json stores it
+            object.__setattr__(self, "supervision", SupervisionConfig.from_dict(self.supervision))
+        elif self.supervision is not None and not isinstance(self.supervision, SupervisionConfig):
+            raise UsageError(
+                f"supervision must be a SupervisionConfig or its dict, got {show(self.supervision)}"
+            )
         if self.algo not in ALGOS:
             raise ValueError(f"unknown algorithm {self.algo!r}; valid: {', '.join(sorted(ALGOS))}")
         if self.eval_routes is not None:
@@ -182,6 +204,10 @@ class TrainArgs:
             parts.append("--no-expert")
         if not self.progress:
             parts.append("--no-progress")
+        if self.supervision is not None:
+            from agents.cli import supervision_flags
+
+            parts += supervision_flags(self.supervision)
         parts += ["--out", self.out]
         return shlex.join(parts)
 
@@ -275,6 +301,7 @@ def check_args(args: TrainArgs) -> None:
     check_overrides(args.algo, args.hyperparams)
     params = resolved_config(args)
     check_hyperparams(args.algo, params)
+    run_supervision(args, params)  # the hyperparameters' layers, named if out of range
     check_env_kwargs(args.env_kwargs)
     config = args.env_config
     config.check()
@@ -291,21 +318,54 @@ def check_args(args: TrainArgs) -> None:
         raise UsageError(
             f"--init-from {args.init_from}: {Path(args.init_from) / 'model.zip'} is missing"
         )
-    if args.vec_env not in ("dummy", "subproc"):
-        raise UsageError(f"vec_env {args.vec_env!r} is not 'dummy' or 'subproc'")
+    if args.vec_env not in VEC_ENV_CHOICES:
+        raise UsageError(f"vec_env {show(args.vec_env)} is not one of {', '.join(VEC_ENV_CHOICES)}")
+    if args.vec_env == "native":
+        check_native(training_config(args, params), params)
 
 
 def resolved_config(args: TrainArgs) -> dict[str, Any]:
     """Hyperparameters after defaults, environment block and overrides, plus the run's
-    effective ``n_envs`` and ``n_timesteps``."""
+    effective ``n_envs`` and ``n_timesteps``; for ``vec_env="native"`` ``n_envs`` defaults to
+    :data:`agents.vec_env.NATIVE_N_ENVS` and the sizes of
+    :func:`agents.vec_env.many_env_hyperparams` apply under the overrides."""
     params = load_hyperparams(args.algo, ENV_ID, args.hyperparams)
+    native = args.vec_env == "native"
+    overridden = {key.partition(".")[0] for key in args.hyperparams}
+    if native and "n_envs" not in overridden:
+        params["n_envs"] = NATIVE_N_ENVS
     if args.n_envs is not None:
         params["n_envs"] = args.n_envs
     if args.timesteps is not None:
         params["n_timesteps"] = args.timesteps
     params["n_envs"] = int(params.get("n_envs", 1))
+    if native:
+        params = many_env_hyperparams(args.algo, params, keep=overridden)
     params["n_timesteps"] = int(float(params.get("n_timesteps", 100_000)))
     return params
+
+
+def run_supervision(args: TrainArgs, params: dict[str, Any] | None = None) -> SupervisionConfig:
+    """The supervision of the run's driver: ``args.supervision``, else what the resolved
+    hyperparameters ``params`` (default: :func:`resolved_config`) set
+    (:meth:`~limetime_env.supervision.SupervisionConfig.from_hyperparams`)."""
+    if args.supervision is not None:
+        return args.supervision
+    return SupervisionConfig.from_hyperparams(resolved_config(args) if params is None else params)
+
+
+def training_config(args: TrainArgs, params: dict[str, Any]) -> EnvConfig:
+    """The training environment: the run's, with the hyperparameters' ``env_kwargs``
+    (reward shaping) over its own."""
+    config = args.env_config
+    if not params.get("env_kwargs"):
+        return config
+    return EnvConfig(
+        config.route,
+        config.vehicle,
+        config.efficiency_map,
+        {**config.env_kwargs, **params["env_kwargs"]},
+    )
 
 
 def build_model(args: TrainArgs, params: dict[str, Any], env: Any, tensorboard: str | None):
@@ -381,7 +441,7 @@ def make_evaluator(
     args: TrainArgs, references: ExpertReferences | None = None
 ) -> Callable[[Any], Evaluation]:
     """``model -> Evaluation`` on the run's evaluation routes (:func:`evaluation_routes`),
-    with the expert's gap.
+    with the expert's gap, the driver supervised by :func:`run_supervision`.
 
     Args:
         args: The run's arguments.
@@ -396,7 +456,7 @@ def make_evaluator(
         refs = ExpertReferences(config, required=False)
     params = resolved_config(args)
     incremental = ActionMap.of(params.get("incremental_action"))
-    options = driver_options(params)
+    supervision = run_supervision(args, params)
 
     def evaluate(model: Any) -> Evaluation:
         vec_normalize = model.get_vec_normalize_env()
@@ -406,8 +466,8 @@ def make_evaluator(
             obs_rms,
             incremental=incremental,
             features=ObservationFeatures.from_params(params),
+            supervision=supervision,
             name=args.out,
-            **options,
         )
         return evaluate_on_routes(driver, config, routes, refs, args.eval_episodes)
 
@@ -459,22 +519,18 @@ def train(
     params = resolved_config(args)
     tb = str(run_dir / "tensorboard") if tensorboard_available() else None
 
-    train_config = args.env_config
-    if params.get("env_kwargs"):
-        train_config = EnvConfig(
-            train_config.route,
-            train_config.vehicle,
-            train_config.efficiency_map,
-            {**train_config.env_kwargs, **params["env_kwargs"]},
+    train_config = training_config(args, params)
+    if args.vec_env == "native":
+        env = make_native_vec(train_config, params["n_envs"], args.seed, params)
+    else:
+        env = make_vec(
+            train_config,
+            params["n_envs"],
+            args.seed,
+            args.vec_env,
+            params.get("incremental_action"),
+            ObservationFeatures.from_params(params),
         )
-    env = make_vec(
-        train_config,
-        params["n_envs"],
-        args.seed,
-        args.vec_env,
-        params.get("incremental_action"),
-        ObservationFeatures.from_params(params),
-    )
     try:
         if params.get("normalize"):
             env = VecNormalize(env, **params["normalize"])
@@ -560,7 +616,7 @@ def _write_metadata(
     import torch
 
     atomic_write_text(run_dir / "args.json", json.dumps(args.to_dict(), indent=1))
-    config = {
+    config: dict[str, Any] = {
         "env_id": ENV_ID,
         "algo": args.algo,
         "hyperparams": params,
@@ -576,6 +632,7 @@ def _write_metadata(
             "torch": str(torch.__version__),
         },
     }
+    config = with_supervision(config, run_supervision(args, params))
     atomic_write_text(run_dir / "config.yml", yaml.safe_dump(config, sort_keys=False))
     typed = shlex.join(argv) if argv is not None else shlex.join(sys.argv)
     atomic_write_text(

@@ -22,6 +22,12 @@ held-out routes nor a thesis route. For a fixed route the route
 itself (a single-route driver is only meant for its route; ``docs/tune.md`` says what that
 means for the result); ``--eval-route`` (repeatable) names other routes instead.
 
+Every trial trains as ``limetime train`` would with the same options: ``--vec-env`` (``native``:
+the native vector environment, ``--n-envs`` default 256, refused before the study opens for
+what it does not cover, :mod:`agents.vec_env`) and the supervision options of its evaluations
+(``--no-stop-guard``, ``--approach-brake``, …: :func:`agents.cli.supervision_options`). Both
+belong to the study's settings when they differ from the defaults.
+
 The study lives in an RDB storage (``--storage``, any SQLAlchemy URL): rerunning the command
 adds ``--trials`` more trials to the same study, and any number of machines may run it on one
 shared database at the same time. The best complete trial is written (``--out``) as a
@@ -327,7 +333,7 @@ def block_yaml(block: dict[str, Any], header: list[str]) -> str:
 # ----------------------------------------------------------------------------- the command
 def register(sub: Any) -> None:
     """Add ``limetime tune`` to the ``limetime`` parser."""
-    from agents.cli import env_options
+    from agents.cli import env_options, supervision_options
 
     p = sub.add_parser(
         "tune", help="hyperparameter search on Optuna (RDB storage, shareable by many machines)"
@@ -347,7 +353,18 @@ def register(sub: Any) -> None:
     p.add_argument(
         "--eval-freq", type=positive_int, help="env steps between evaluations (default: 1/5 budget)"
     )
-    p.add_argument("--n-envs", type=positive_int, help="parallel envs (default: the YAML's)")
+    p.add_argument(
+        "--n-envs",
+        type=positive_int,
+        help="parallel envs (default: the YAML's; 256 with --vec-env native)",
+    )
+    p.add_argument(
+        "--vec-env",
+        choices=("dummy", "subproc", "native"),
+        default="dummy",
+        help="vector env of every trial, as limetime train --vec-env (native: the native vector "
+        "env, for what it covers)",
+    )
     p.add_argument("--sampler", choices=("tpe", "random"), default="tpe")
     p.add_argument("--pruner", choices=("median", "none"), default="median")
     p.add_argument("--seed", type=nonnegative_int, default=0, help="training seed of every trial")
@@ -369,6 +386,11 @@ def register(sub: Any) -> None:
     p.add_argument("--out", help="write the best trial's LiMETIME-v0 block to this YAML file")
     p.add_argument("--format", choices=("limetime", "rlzoo"), default="limetime")
     p.add_argument("--n-jobs", type=positive_int, default=1, help="trials in parallel threads")
+    supervision_options(
+        p,
+        "supervision of every trial's driver in its evaluations (limetime_env.supervision; "
+        "default: what the hyperparameters set, guards on)",
+    )
     add_overwrite(p, "an existing --out file")
     p.set_defaults(func=cmd_tune, parser=p)
 
@@ -452,8 +474,9 @@ class TrialSetup:
     """
 
     def __init__(self, args: argparse.Namespace, config: Any, fixed: dict[str, Any]) -> None:
+        from agents.cli import supervision_from_args
         from agents.envs import EnvConfig
-        from agents.hyperparams import ENV_ID, load_hyperparams
+        from agents.train import TrainArgs, resolved_config, run_supervision
 
         self.algo: str = args.algo
         self.config: EnvConfig = config
@@ -461,8 +484,16 @@ class TrialSetup:
         self.eval_freq: int = args.eval_freq or max(1, args.timesteps // 5)
         self.seed: int = args.seed
         self.fixed = dict(fixed)
-        params = load_hyperparams(self.algo, ENV_ID, self.fixed)
-        self.n_envs: int = int(args.n_envs or params.get("n_envs", 1))
+        self.vec_env: str = args.vec_env
+        # the n_envs and supervision limetime train resolves for these options
+        base = TrainArgs(
+            self.algo, "tune", n_envs=args.n_envs, hyperparams=self.fixed, vec_env=self.vec_env
+        )
+        params = resolved_config(base)
+        self.n_envs: int = int(params["n_envs"])
+        self.supervision = supervision_from_args(
+            args, lambda: run_supervision(base, params), self.fixed
+        )
         self.study_name: str = args.study_name or f"{self.algo}-{config.route.replace(':', '_')}"
         self.runs = Path(args.runs or Path("tune") / self.study_name)
         if args.eval_route:
@@ -496,6 +527,9 @@ class TrialSetup:
             "seed": self.seed,
             "fixed": self.fixed,
             "validation": self.validation,
+            # only where they differ from the defaults, so that older studies continue
+            **({"vec_env": self.vec_env} if self.vec_env == "native" else {}),
+            **({"supervision": self.supervision.to_dict()} if self.supervision else {}),
         }
 
     def train_args(self, number: int, overrides: dict[str, Any]) -> Any:
@@ -517,6 +551,8 @@ class TrialSetup:
             progress=False,
             env_kwargs=dict(self.config.env_kwargs),
             expert_reference=True,
+            vec_env=self.vec_env,
+            supervision=self.supervision,
         )
 
     def write_validation_routes(self) -> None:

@@ -14,7 +14,8 @@ without a previous force (a trip start) the action is absolute, ``a = δ``. The 
 re-parametrises the action: the environment, its reward and every reported number are
 unchanged. It is enabled per algorithm in the hyperparameter files
 (``incremental_action: {scale: κ, deadzone: z}``), recorded in the run folder, and applied at
-evaluation by :class:`agents.drivers.SB3Driver` through the same functions.
+evaluation by :class:`agents.drivers.SB3Driver` through the same functions. The supervision
+layers that act on the resulting action are wrappers of :mod:`limetime_env.supervision`.
 """
 
 from __future__ import annotations
@@ -24,6 +25,9 @@ from typing import Any, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
+
+from limetime_env.envs.rules import ForceEnvelope
+from limetime_env.supervision import previous_action
 
 
 @dataclass(frozen=True)
@@ -78,11 +82,9 @@ class ActionMap:
 
 def base_action(env: Any, info: dict[str, Any]) -> float | None:
     """The action that re-applies the previous interval's force at the current speed, or
-    ``None`` at a trip start without a previous force (node 0, t = 0, no force)."""
-    u = float(info.get("u", 0.0))
-    if int(info["interval"]) == 0 and float(info["t"]) == 0.0 and u == 0.0:
-        return None
-    return float(np.clip(env.unwrapped.force_to_action(u, float(info["v"])), -1.0, 1.0))
+    ``None`` at a trip start without a previous force (node 0, t = 0, no force):
+    :func:`limetime_env.supervision.previous_action` with ``env``'s vehicle."""
+    return previous_action(ForceEnvelope.of(env.unwrapped.vehicle), info)
 
 
 class IncrementalAction(gym.Wrapper):

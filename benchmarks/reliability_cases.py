@@ -781,6 +781,32 @@ _bad(
 _bad("results", "approach-sweep-missing", "--approach-sweep", "{tmp}/missing")
 _bad("results", "approach-sweep-a-file", "--approach-sweep", "{file}", fixtures=(("run", "text"),))
 
+# --- the supervision options (one group) of every command that records or evaluates a driver
+for _cmd in ("train", "evaluate", "imitate", "ensemble"):
+    for _value in ("2", "-1", "nan") if _cmd != "evaluate" else ():  # evaluate's are above
+        _bad(_cmd, f"approach-brake-{_value}", "--approach-brake", _value)
+    for _value in ("-1", "nan", "abc"):
+        _bad(_cmd, f"hold-tolerance-{_value}", "--hold-tolerance", _value)
+    _bad(_cmd, "no-supervision-with-approach", "--no-supervision", "--approach-brake", "0.25")
+for _cmd in ("train", "imitate"):
+    _bad(
+        _cmd,
+        "hyperparams-contradict-approach-brake",
+        "--hyperparams",
+        "approach_brake=0.5",
+        "--approach-brake",
+        "0.25",
+    )
+_bad("results", "no-stop-guard-without-sweep", "--no-stop-guard")
+_bad(
+    "results",
+    "approach-brake-with-sweep",
+    "--approach-sweep",
+    "{tmp}/missing",
+    "--approach-brake",
+    "0.5",
+)
+
 
 def _check_table() -> None:
     ids = [case.id for case in CASES]

@@ -97,3 +97,47 @@ def test_bad_arguments(tmp_path: Path, tiny) -> None:
         TrainArgs.from_run(tmp_path)
     with pytest.raises(ValueError, match="model.zip is missing"):
         train(_args("ppo", tmp_path / "x", tiny, init_from=str(tmp_path)))
+
+
+def test_native_vec_env_defaults_are_sized_for_many_envs(tmp_path: Path) -> None:
+    from agents.train import resolved_config
+
+    native = resolved_config(TrainArgs(algo="ppo", out=str(tmp_path), vec_env="native"))
+    assert (native["n_envs"], native["n_steps"], native["batch_size"]) == (256, 32, 2048)
+    assert native["n_epochs"] == 5
+    typed = TrainArgs(
+        algo="ppo", out=str(tmp_path), vec_env="native", n_envs=64, hyperparams={"n_steps": 16}
+    )
+    params = resolved_config(typed)
+    assert (params["n_envs"], params["n_steps"], params["batch_size"]) == (64, 16, 256)
+    kept = resolved_config(TrainArgs(**{**typed.to_dict(), "hyperparams": {"n_epochs": 2}}))
+    assert kept["n_epochs"] == 2
+    dummy = resolved_config(TrainArgs(algo="ppo", out=str(tmp_path)))
+    assert (dummy["n_envs"], dummy["n_steps"], dummy["batch_size"]) == (8, 64, 256)
+    sac = resolved_config(TrainArgs(algo="sac", out=str(tmp_path), vec_env="native"))
+    assert (sac["n_envs"], sac["gradient_steps"]) == (256, 16)
+
+
+@pytest.mark.parametrize("algo", ["ppo", "a2c", "sac", "tqc"])
+def test_native_vec_env_trains_each_kind_of_algorithm(algo: str, tmp_path: Path, tiny) -> None:
+    hyperparams = {**tiny(algo), "n_envs": 4}
+    run = train(_args(algo, tmp_path / algo, tiny, vec_env="native", hyperparams=hyperparams))
+    config = yaml.safe_load((run / "config.yml").read_text())
+    assert config["hyperparams"]["n_envs"] == 4
+    assert json.loads((run / "summary.json").read_text())["timesteps"] >= 64
+    assert (run / "vecnormalize.pkl").exists()  # VecNormalize over the adapter, saved
+    assert load_driver(str(run), _args(algo, run, tiny).env_config).name == str(run)
+
+
+def test_native_vec_env_refuses_uncovered_runs_before_writing(tmp_path: Path, tiny) -> None:
+    from limetime_env.cliutil import UsageError
+
+    out = tmp_path / "random"
+    with pytest.raises(UsageError, match="--vec-env native does not cover route 'random'"):
+        train(_args("ppo", out, tiny, vec_env="native", route="random"))
+    with pytest.raises(UsageError, match="time_pressure"):
+        hyperparams = {**tiny("ppo"), "time_pressure": True}
+        train(_args("ppo", out, tiny, vec_env="native", hyperparams=hyperparams))
+    assert not out.exists()
+    with pytest.raises(ValueError, match="vec_env 'ray' is not one of dummy, subproc, native"):
+        train(_args("ppo", out, tiny, vec_env="ray"))

@@ -2,8 +2,13 @@
 
 from __future__ import annotations
 
+import json
+import shutil
+from pathlib import Path
+
 import numpy as np
 import pytest
+import yaml
 
 from agents.drivers import SB3Driver
 from agents.envs import EnvConfig
@@ -144,3 +149,55 @@ def test_approach_share_out_of_range_is_refused() -> None:
     with pytest.raises(ValueError, match="approach_brake.*1.5"):
         driver_options({"approach_brake": 1.5})
     assert driver_options({"approach_brake": 0.25})["approach_brake"] == 0.25
+
+
+DAGGER = Path(__file__).resolve().parents[2] / "docs" / "results" / "dagger-random"
+
+
+def _clone(tmp_path: Path) -> Path:
+    run = tmp_path / "clone"
+    shutil.copytree(DAGGER, run)
+    return run
+
+
+@pytest.mark.skipif(not (DAGGER / "model.zip").exists(), reason="shipped clone missing")
+def test_config_yml_round_trips_the_supervision(tmp_path: Path) -> None:
+    from agents.drivers import config_supervision, load_run_driver, run_config, with_supervision
+    from limetime_env.supervision import SupervisionConfig
+
+    run = _clone(tmp_path)
+    # A run folder without the section: its hyperparameters' layers, the guards on.
+    assert config_supervision(run_config(run)) == SupervisionConfig(0.25, 0.005)
+    chosen = SupervisionConfig(approach_brake=0.5, hold_tolerance=0.0, curve_guard=False)
+    (run / "config.yml").write_text(yaml.safe_dump(with_supervision(run_config(run), chosen)))
+    assert config_supervision(run_config(run)) == chosen
+    driver = load_run_driver(str(run))
+    assert driver.supervision == chosen
+    assert driver.supervision_layers() == ("approach", "arrival_guard", "stop_guard")
+    data = run_config(run)
+    data["supervision"]["stop"] = False
+    (run / "config.yml").write_text(yaml.safe_dump(data))
+    with pytest.raises(ValueError, match="unknown supervision keys"):
+        config_supervision(run_config(run))
+
+
+@pytest.mark.skipif(not (DAGGER / "model.zip").exists(), reason="shipped clone missing")
+def test_no_supervision_is_the_network_alone(tmp_path: Path, capsys) -> None:
+    from limetime_env.cli import main
+
+    argv = ["evaluate", "--model", str(DAGGER), "--route", "thesis-4", "--no-expert", "--json"]
+    assert main(argv) == 0
+    supervised = json.loads(capsys.readouterr().out)["episodes_detail"][0]
+    assert sum(supervised["supervision"].values()) > 0  # the layers act on this trip
+    assert main([*argv, "--no-supervision"]) == 0
+    alone = json.loads(capsys.readouterr().out)["episodes_detail"][0]
+    assert alone["supervision"] == dict.fromkeys(
+        ("approach", "hold", "arrival_guard", "curve_guard", "stop_guard"), 0
+    )
+    assert alone["forces_N"] != supervised["forces_N"]
+    assert main([*argv, "--no-stop-guard", "--hold-tolerance", "0"]) == 0
+    one_off = json.loads(capsys.readouterr().out)["episodes_detail"][0]["supervision"]
+    assert one_off["stop_guard"] == one_off["hold"] == 0
+    assert main([*argv, "--no-supervision", "--approach-brake", "0.25"]) == 2
+    err = capsys.readouterr().err
+    assert "--no-supervision" in err and "--approach-brake 0.25" in err
