@@ -31,6 +31,11 @@ key                        meaning
 ``on_time``                exact arrival meets the deadline; ``verdict`` the one-line account
 ``arrival_tol_s``          on-time tolerance [s] (:data:`expert.validate.ARRIVAL_TOL`)
 ``mip_gap``                relative MIP gap (null if unknown)
+``lower_bound_MJ``         formulation exact: a lower bound of the true problem's objective
+                           over plans with one force per interval (:mod:`expert.certify`),
+                           else null; ``certified_gap_pct`` (replayed objective − bound) /
+                           bound [%]. ``status`` is ``optimal`` only when that gap is within
+                           the MIP gap tolerance, else ``feasible (certified gap x %)``
 ``n_variables``            MILP columns; ``n_binaries`` binary columns; ``n_constraints`` rows
 ``forces_N``               force per interval [N]
 ``speeds_mps``             model node speeds √(2E) [m/s]
@@ -39,6 +44,22 @@ key                        meaning
 ``exact_speeds_mps``       exact node speeds [m/s]
 ``exact_times_s``          exact node times [s]
 ``cells``                  map cell (row, col) per interval, or null
+``n_intervals``            control intervals of the plan (after any refinement);
+                           ``discretisation_error_pct`` the estimated distance of its energy
+                           to the converged one [%] (:mod:`expert.discretisation`; null
+                           where not estimated)
+``stops``                  the replay at each stop: ``position_m``, ``arrival_s``,
+                           ``departure_s``, ``dwell_s``, ``stopped``, the windows and
+                           ``arrival_violation_s``/``departure_violation_s`` (the simulator's)
+``timing_points``          the replay at each timing point: ``position_m``, ``time_s``,
+                           ``earliest_s``, ``latest_s``, ``violation_s``, speed and its window
+``max_acceleration_mps2``  largest dv/dt of the replay, anywhere [m/s²];
+                           ``max_deceleration_mps2`` the largest −dv/dt
+``acceleration_violation`` the replay exceeds a limit of the vehicle;
+                           ``acceleration_violations`` where (interval, position, value, limit)
+``train_length_m``         the train length whose limits the replay checked, or null
+``windows``                formulation exact on a journey: ``hard`` or ``soft``, else null;
+                           ``window_penalty_MJ`` the soft windows' objective term
 =========================  ==================================================================
 
 ``limetime reproduce --out DIR`` solves the thesis's case study (six routes, with and without
@@ -117,6 +138,44 @@ def thesis_routes(text: str) -> list[int]:
     return out
 
 
+def interval_length(text: str) -> float | str:
+    """Argument type of ``--max-interval-length``: a positive length [m], ``adaptive`` or
+    ``route`` (:func:`expert.discretisation.resolve_mesh`)."""
+    from expert.discretisation import MESH_WORDS
+
+    if text in MESH_WORDS:
+        return text
+    try:
+        return positive_float(text)
+    except argparse.ArgumentTypeError:
+        raise argparse.ArgumentTypeError(
+            f"must be a positive length in metres, {' or '.join(MESH_WORDS)}, got {text!r}"
+        ) from None
+
+
+def mesh_route(args: argparse.Namespace) -> Any:
+    """``--route`` as :func:`expert.solve` takes it, with ``--max-interval-length`` applied:
+    the option of a formulation that takes one (``exact``: then ``options`` carries it, see
+    :func:`_solve`), else the route cut into equal intervals of at most M metres; the words
+    need formulation ``exact``.
+
+    Raises:
+        UsageError: ``adaptive`` or ``route`` with a formulation without that option.
+    """
+    from expert.registry import FORMULATIONS
+    from limetime_env import resolve_route
+
+    mesh = args.max_interval_length
+    if mesh is None or "max_interval_length" in FORMULATIONS[args.formulation].options:
+        return args.route
+    if isinstance(mesh, str):
+        raise UsageError(
+            f"--max-interval-length {mesh}: formulation {args.formulation!r} solves on the "
+            "route's intervals as given; give a length in metres, or use --formulation exact"
+        )
+    return resolve_route(args.route).split(mesh)
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add ``solve`` and ``reproduce`` to the ``limetime`` parser."""
     p = subparsers.add_parser(
@@ -127,6 +186,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--route", required=True, help="preset (thesis-1), JSON file or ttobench:<id>")
     add_solve_options(p)
+    p.add_argument(
+        "--max-interval-length",
+        type=interval_length,
+        default=None,
+        metavar="M|adaptive|route",
+        help="control intervals: cut every segment into equal intervals of at most M metres; "
+        "'adaptive' (formulation exact: refine until the estimated discretisation error is "
+        "<= 0.2 %%, the default for Davis/power-limited vehicles) or 'route' (the route's own "
+        "intervals, the default otherwise)",
+    )
     p.add_argument("--log-file", default=None, help="write the HiGHS log to this file")
     p.add_argument("--save", default=None, help="write the plan as JSON to this file")
     p.add_argument(
@@ -220,6 +289,37 @@ def add_solve_options(parser: argparse.ArgumentParser, seed_option: str = "--see
     )
     parser.add_argument("--threads", type=positive_int, default=None, help="HiGHS threads")
     parser.add_argument(
+        "--windows",
+        default=None,
+        choices=("hard", "soft"),
+        help="formulation exact: a journey's stops and time windows as constraints (hard, the "
+        "default: refused with the conflicting windows named when they cannot all be met) or "
+        "penalised per second outside (soft, see --window-weight)",
+    )
+    parser.add_argument(
+        "--window-weight",
+        type=positive_float,
+        default=None,
+        help="formulation exact, --windows soft: price of a second outside a window [MJ/s] "
+        "(default 10)",
+    )
+    parser.add_argument(
+        "--no-acceleration-limits",
+        dest="acceleration_limits",
+        action="store_false",
+        default=None,
+        help="formulation exact: ignore the vehicle's max acceleration/deceleration (on by "
+        "default when it has them)",
+    )
+    parser.add_argument(
+        "--no-train-length",
+        dest="train_length",
+        action="store_false",
+        default=None,
+        help="formulation exact: use the route's own speed limits, not those a train of the "
+        "vehicle's length must keep until its tail has passed (on by default when it has one)",
+    )
+    parser.add_argument(
         seed_option,
         dest="solver_seed",
         metavar="SEED",
@@ -248,6 +348,9 @@ def solve_options(args: argparse.Namespace) -> tuple[str | None, dict[str, Any]]
     }
     if args.comfort is not None:
         options["comfort"] = args.comfort
+    for name in ("windows", "window_weight", "acceleration_limits", "train_length"):
+        if getattr(args, name, None) is not None:
+            options[name] = getattr(args, name)
     solver = {
         "time_limit": args.solver_time_limit,
         "mip_rel_gap": args.mip_gap,
@@ -288,15 +391,18 @@ def _solve(args: argparse.Namespace) -> int:
 
     outputs = _check_outputs(args)
     emap, options = solve_options(args)
+    route = mesh_route(args)
+    if args.max_interval_length is not None and route is args.route:
+        options["max_interval_length"] = args.max_interval_length
     if "--write-lp" in outputs:
-        write_lp(outputs["--write-lp"], args.route, args.vehicle, emap, args.formulation, options)
+        write_lp(outputs["--write-lp"], route, args.vehicle, emap, args.formulation, options)
     with (
         _stdout_to_stderr(args.json),  # HiGHS prints its banner on the C-level stdout
         _staged_log(outputs.get("--log-file")) as log,
     ):
         if log is not None:
             options["log_file"] = str(log)
-        plan = solve(args.route, args.vehicle, emap, formulation=args.formulation, **options)
+        plan = solve(route, args.vehicle, emap, formulation=args.formulation, **options)
         check = validate(plan)
     if "--save" in outputs:
         with atomic_path(outputs["--save"]) as tmp:
@@ -312,7 +418,7 @@ def _solve(args: argparse.Namespace) -> int:
 
 def write_lp(
     path: Path,
-    route: str,
+    route: Any,
     vehicle: str,
     efficiency_map: str | None,
     formulation: str,
@@ -429,6 +535,8 @@ def solve_json(plan: Any, check: Any) -> dict[str, Any]:
         "arrival_tol_s": ARRIVAL_TOL,
         "verdict": exact["verdict"],
         "mip_gap": plan.mip_gap,
+        "lower_bound_MJ": plan.lower_bound_MJ,
+        "certified_gap_pct": plan.certified_gap_pct,
         "n_variables": plan.n_variables,
         "n_binaries": plan.n_binaries,
         "n_constraints": plan.n_constraints,
@@ -439,6 +547,17 @@ def solve_json(plan: Any, check: Any) -> dict[str, Any]:
         "exact_speeds_mps": exact["exact_speeds_mps"],
         "exact_times_s": exact["exact_times_s"],
         "cells": plan.cell,
+        "n_intervals": len(plan.forces),
+        "discretisation_error_pct": plan.extra.get("discretisation_error_pct"),
+        "stops": exact["stops"],
+        "timing_points": exact["timing_points"],
+        "max_acceleration_mps2": exact["max_acceleration_mps2"],
+        "max_deceleration_mps2": exact["max_deceleration_mps2"],
+        "acceleration_violation": exact["acceleration_violation"],
+        "acceleration_violations": exact["acceleration_violations"],
+        "train_length_m": exact["train_length_m"],
+        "windows": plan.extra.get("windows"),
+        "window_penalty_MJ": plan.extra.get("window_penalty_MJ"),
     }
 
 

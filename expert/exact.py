@@ -45,6 +45,7 @@ from expert.cells import cell_boxes, cell_table
 from expert.exact_cuts import (
     ARRIVAL_TOL,
     InfeasibleError,
+    Replay,
     SolveStopped,
     bundle_cuts,
     initial_cuts,
@@ -52,8 +53,19 @@ from expert.exact_cuts import (
     violated_cuts,
 )
 from expert.exact_mip import run_map_loop
-from expert.exact_model import ExactData, ExactLP, ExactSolution, TimeBudget
+from expert.exact_model import (
+    MJ,
+    WINDOW_WEIGHT_MJ_PER_S,
+    AccelLimits,
+    ExactData,
+    ExactLP,
+    ExactSolution,
+    TimeBudget,
+    WindowBound,
+)
+from expert.exact_time import Cut
 from limetime_env import EfficiencyMap, Route, Vehicle
+from limetime_env.cliutil import show
 from limetime_env.constants import COMFORT_LAMBDA
 from limetime_env.physics import closed_form_applies, eta, interval_coefficients
 from limetime_env.simulator import IntervalStepper, Trajectory, run_stepper
@@ -75,8 +87,18 @@ rolling-resistance energy, its node energies approach the cuts' floor
 (:func:`~expert.exact_cuts.floor_energy`) and the tangents lose their precision (at ``L/T``
 ≈ 1e-4 m/s the replay stalls)."""
 
-EXACT_OPTION_NAMES = ("arrival_tol", "max_interval_length")
+EXACT_OPTION_NAMES = (
+    "arrival_tol",
+    "max_interval_length",
+    "windows",
+    "window_weight",
+    "acceleration_limits",
+    "train_length",
+)
 """Options of the exact formulation on top of the common solve options."""
+
+WINDOW_MODES = ("hard", "soft")
+"""``windows=``: journey windows as constraints (``hard``) or penalised (``soft``)."""
 
 
 @dataclass
@@ -95,6 +117,7 @@ class ExactResult:
         notes: Free-form facts (phases, discrepancy, splits, SLP iterations).
         data: The linear model's data of the final solve (for general vehicles the final
             surrogate: what :class:`expert.policy.ExpertPolicy` re-solves with).
+        cuts: The tangent cuts of the final model (:mod:`expert.certify` re-uses them).
     """
 
     route: Route
@@ -107,6 +130,7 @@ class ExactResult:
     model_size: tuple[int, int, int]
     notes: dict[str, Any] = field(default_factory=dict)
     data: ExactData | None = None
+    cuts: tuple[Cut, ...] = ()
 
     @property
     def energy(self) -> float:
@@ -120,6 +144,31 @@ class ExactResult:
         return abs(self.model_energy - sim) / max(abs(sim), 1.0)
 
 
+def journey_bounds(route: Route, deadline: str = "max") -> tuple[WindowBound, ...]:
+    """The window bounds of the route's journey on node times, in driving order: each timing
+    point's passing window, each stop's arrival and departure window (open bounds left out);
+    with stops and ``deadline="equal"`` also the arrival at the end as an earliest bound."""
+    events: list[tuple[float, int, WindowBound]] = []
+
+    def add(label: str, pos: float, node: int, stop: int | None, lo: Any, hi: Any) -> None:
+        for lower, value in ((True, lo), (False, hi)):
+            if value is not None:
+                b = WindowBound(label, pos, node, stop, lower, float(value))
+                events.append((pos, 0 if stop is None else 1, b))
+
+    for p, j in zip(route.timing_points, route.timing_nodes, strict=True):
+        add(f"timing point {p.position:g} m", p.position, j, None, p.earliest, p.latest)
+    for k, (st, j) in enumerate(zip(route.stops, route.stop_nodes, strict=True)):
+        where = f"stop {st.position:g} m"
+        add(f"arrival at {where}", st.position, j, None, st.arrival_earliest, st.arrival_latest)
+        add(f"departure from {where}", st.position, j, k, st.departure_earliest, None)
+        add(f"departure from {where}", st.position, j, k, None, st.departure_latest)
+    if route.stops and deadline == "equal":
+        end = "arrival at the end (deadline 'equal')"
+        add(end, route.length, route.n, None, route.trip_time, None)
+    return tuple(b for _, _, b in sorted(events, key=lambda e: (e[0], e[1])))
+
+
 def exact_data(
     route: Route,
     vehicle: Vehicle,
@@ -127,9 +176,18 @@ def exact_data(
     comfort: float,
     deadline: str,
     e_start: float | None = None,
+    windows: str = "hard",
+    window_weight: float | None = None,
 ) -> ExactData:
     """The linear-model data of a thesis-type vehicle (exact) or the first linearisation of a
-    general vehicle (``r1 v`` at the mean speed, see :mod:`expert.exact_general`)."""
+    general vehicle (``r1 v`` at the mean speed, see :mod:`expert.exact_general`).
+
+    With the route's journey (stops at rest, window bounds, speed windows at timing points;
+    ``windows="soft"`` penalises the time windows at ``window_weight`` MJ/s, default
+    :data:`~expert.exact_model.WINDOW_WEIGHT_MJ_PER_S`) and the vehicle's acceleration limits
+    (:class:`~expert.exact_model.AccelLimits`, when it has any)."""
+    if windows not in WINDOW_MODES:
+        raise ValueError(f"windows must be one of {', '.join(WINDOW_MODES)}, got {show(windows)}")
     co = interval_coefficients(route, vehicle)
     c2 = np.asarray(co.c2, dtype=float)
     c0 = np.asarray(co.c0, dtype=float)
@@ -139,7 +197,37 @@ def exact_data(
         c2 = c2 + co.c1 / (2.0 * v_bar)
     v_up = np.minimum(np.asarray(route.node_speed_limits), vehicle.max_speed)
     n = route.n
+    e_lower = None
+    for p, j in zip(route.timing_points, route.timing_nodes, strict=True):
+        if p.v_max is not None:
+            v_up[j] = min(v_up[j], p.v_max)
+        if p.v_min is not None and 0 < j < n:
+            e_lower = np.zeros(n + 1) if e_lower is None else e_lower
+            e_lower[j] = max(e_lower[j], 0.5 * p.v_min**2)
+    accel = None
+    if vehicle.max_acceleration is not None or vehicle.max_deceleration is not None:
+        accel = AccelLimits(
+            max_acceleration=vehicle.max_acceleration,
+            max_deceleration=vehicle.max_deceleration,
+            c0=np.asarray(co.c0, dtype=float),
+            c1=float(co.c1),
+            c2=np.asarray(co.c2, dtype=float),
+            m_rho=co.m_rho,
+            v_ref=max(route.length / route.trip_time, 1.0),
+        )
+    weight = WINDOW_WEIGHT_MJ_PER_S if window_weight is None else float(window_weight)
+    if not (math.isfinite(weight) and weight > 0):
+        raise ValueError(
+            f"window_weight must be a positive number [MJ/s], got {show(window_weight)}"
+        )
     return ExactData(
+        stops=tuple(route.stops),
+        stop_nodes=tuple(route.stop_nodes),
+        bounds=journey_bounds(route, deadline),
+        soft_windows=windows == "soft",
+        window_weight=weight * MJ,
+        e_lower=e_lower,
+        accel=accel,
         lengths=np.asarray(route.lengths, dtype=float),
         eta=np.asarray(eta(c2, co.m_rho)),  # an array for array c2
         c0=c0,
@@ -180,11 +268,6 @@ def build_lp(
     models; otherwise one of ``time_limit`` for this model)."""
     cells = None
     if efficiency_map is not None:
-        if vehicle.has_power_limit:
-            raise ValueError(
-                "formulation 'exact' with an efficiency map needs a vehicle without power "
-                f"envelope; vehicle {vehicle.name!r} has one (use constant efficiencies)"
-            )
         rpm_top = vehicle.rpm_per_speed * math.sqrt(2.0 * float(np.max(data.e_upper)))
         cells = cell_boxes(
             cell_table(efficiency_map, vehicle, rpm_top),
@@ -236,7 +319,16 @@ def minimum_plan_running_time(
 def infeasible_deadline_error(
     route: Route, vehicle: Vehicle, e_start: float | None = None
 ) -> InfeasibleError:
-    """The error for people: the deadline and the minimum running time."""
+    """The error for people: the deadline and the minimum running time (on a route with a
+    journey: that its windows and deadline cannot be met together by a plan of the model)."""
+    if route.has_windows:
+        return InfeasibleError(
+            f"route {route.name!r}: no exact plan of vehicle {vehicle.name!r} meets every window "
+            f"of the journey and the deadline {route.trip_time:g} s (the minimum running times "
+            "between the points allow them, but not with one constant force per control "
+            "interval, the acceleration limits or together); try finer intervals "
+            "(max_interval_length) or windows='soft' (--windows soft)"
+        )
     try:
         t_min = _min_time(route, vehicle, e_start)
     except Exception:  # noqa: BLE001 - diagnostics must not hide the original problem
@@ -302,13 +394,33 @@ def replay(stepper: IntervalStepper, u: np.ndarray, e0: float) -> Trajectory:
 
 
 def referee(stepper: IntervalStepper, e0: float) -> Any:
-    """``solution -> exact arrival [s]`` by the simulator's own stepper."""
+    """``solution -> exact arrival [s]`` by the simulator's own stepper; on a route with a
+    journey a :class:`~expert.exact_cuts.Replay` (arrival, node times, departures), with an
+    infinite arrival when the replay stalls or passes a stop without resting there."""
+    route = stepper.route
 
     def arrival(sol: ExactSolution) -> float:
         traj = replay(stepper, np.asarray(sol.u, dtype=float), e0)
         return traj.arrival_time if not traj.stalled else math.inf
 
-    return arrival
+    if not route.has_windows:
+        return arrival
+
+    def journey(sol: ExactSolution) -> Replay:
+        traj = replay(stepper, np.asarray(sol.u, dtype=float), e0)
+        return journey_replay(traj, len(route.stops))
+
+    return journey
+
+
+def journey_replay(traj: Trajectory, n_stops: int) -> Replay:
+    """The :class:`~expert.exact_cuts.Replay` of a trajectory (module :func:`referee`)."""
+    departures = np.full(n_stops, math.nan)
+    for k, visit in enumerate(traj.stops):
+        departures[k] = visit.departure
+    missed = traj.stalled or len(traj.stops) < n_stops or not all(v.stopped for v in traj.stops)
+    arrival = math.inf if missed else traj.arrival_time
+    return Replay(arrival, np.asarray(traj.t, dtype=float), departures)
 
 
 def solve_closed_form(
@@ -326,8 +438,13 @@ def solve_closed_form(
     warm_E: np.ndarray | None = None,
     warm_u: np.ndarray | None = None,
     budget: TimeBudget | None = None,
+    windows: str = "hard",
+    window_weight: float | None = None,
 ) -> ExactResult:
     """The exact plan of a thesis-type vehicle on ``route`` as given (no splitting).
+
+    ``windows``, ``window_weight``: the journey's windows as constraints or penalised
+    (:func:`exact_data`).
 
     ``warm_E``, ``warm_u``: node energies and forces of a nearby plan (e.g. the previous
     refinement's); tangent cuts there are added from the start and, with a map, its cells
@@ -341,7 +458,14 @@ def solve_closed_form(
     t0 = time.perf_counter()
     if budget is None:
         budget = TimeBudget(time_limit)
-    data = exact_data(route, vehicle, comfort=comfort, deadline=deadline)
+    data = exact_data(
+        route,
+        vehicle,
+        comfort=comfort,
+        deadline=deadline,
+        windows=windows,
+        window_weight=window_weight,
+    )
     lp = build_lp(
         route,
         vehicle,
@@ -397,7 +521,7 @@ def solve_closed_form(
             "check the deadline and the boundary speeds"
         )
     sol.u = np.asarray(traj.forces, dtype=float)  # as replayed (see replay)
-    model_energy = sol.objective - sol.comfort
+    model_energy = sol.objective - sol.comfort - sol.penalty
     h = lp.h
     n_bin = int(lp.var["cell"].size) if "cell" in lp.var else 0
     result = ExactResult(
@@ -411,6 +535,7 @@ def solve_closed_form(
         model_size=(h.getNumCol(), n_bin, h.getNumRow()),
         notes=notes,
         data=data,
+        cuts=tuple(lp.cuts),
     )
     notes["energy_discrepancy"] = result.discrepancy
     return result

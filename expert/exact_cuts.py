@@ -13,6 +13,7 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -39,13 +40,16 @@ __all__ = [
     "MAX_CUT_ROUNDS",
     "InfeasibleError",
     "LoopResult",
+    "Replay",
     "SolveStopped",
     "bundle_cuts",
     "cut_at",
     "floor_energy",
     "initial_cuts",
+    "journey_met",
     "run_cut_loop",
     "violated_cuts",
+    "window_excess",
 ]
 
 GRID = (0.35, 0.55, 0.75, 0.9, 1.0, 1.1, 1.25, 1.45, 1.75)
@@ -60,13 +64,20 @@ def floor_energy(data: ExactData) -> float:
 
 
 def cut_at(data: ExactData, i: int, E0: float, E1: float, fixed: tuple[bool, bool]) -> Cut:
-    """The tangent of ``T_i`` at ``(E0, E1)``: a fixed node (``fixed``) is taken at its exact
-    value ``E_start``/``E_end`` (a replayed 1e-9 instead of a standstill 0 would give a
-    tangent with a ~1e7 slope on a fixed column), so a node fixed to 0 gives the 1-D
-    standstill tangent; free nodes are lifted to at least :func:`floor_energy`."""
+    """The tangent of ``T_i`` at ``(E0, E1)``: a fixed node (``fixed``; a stop's node always)
+    is taken at its exact value ``E_start``/``E_end``/0 (a replayed 1e-9 instead of a
+    standstill 0 would give a tangent with a ~1e7 slope on a fixed column), so a node fixed to 0
+    gives the 1-D standstill tangent; free nodes are lifted to at least :func:`floor_energy`."""
     floor = floor_energy(data)
-    E0 = max(data.e_start, 0.0) if fixed[0] else max(E0, floor)
-    E1 = max(data.e_end, 0.0) if fixed[1] else max(E1, floor)
+    f0, f1 = data.fixed_energy(i), data.fixed_energy(i + 1)
+    if f0 is not None and (fixed[0] or i > 0):  # a stop's node is fixed at rest
+        E0 = max(f0, 0.0)
+    else:
+        E0 = max(E0, floor)
+    if f1 is not None and (fixed[1] or i + 1 < data.n):
+        E1 = max(f1, 0.0)
+    else:
+        E1 = max(E1, floor)
     return tangent_cut(data.shapes[i], i, E0, E1)
 
 
@@ -83,7 +94,7 @@ def bundle_cuts(data: ExactData, E: np.ndarray, rings: Sequence[float]) -> list[
     points = [(1.0, 1.0)] + [p for a in rings for p in ((a, 1.0), (1.0, a), (a, a))]
     cuts = []
     for i in range(n):
-        fixed = (i == 0, i == n - 1)
+        fixed = data.fixed_pair(i)
         seen = set()
         for a, b in points:
             key = (1.0 if fixed[0] else a, 1.0 if fixed[1] else b)  # a fixed node stays put
@@ -101,14 +112,17 @@ def initial_cuts(data: ExactData) -> list[Cut]:
     v_up = np.sqrt(2.0 * np.asarray(data.e_upper))
     cuts = []
     for i in range(n):
-        fixed = (i == 0, i == n - 1)
+        fixed = data.fixed_pair(i)
+        f0, f1 = data.fixed_energy(i), data.fixed_energy(i + 1)
         top = min(v_up[i], v_up[i + 1])
         speeds = sorted({min(k * v_mean, top) for k in GRID} | {top})
         for v in speeds:
             E = 0.5 * v * v
-            E0 = data.e_start if i == 0 else E
-            E1 = data.e_end if i == n - 1 else E
+            E0 = E if f0 is None else f0
+            E1 = E if f1 is None else f1
             if E0 <= 0.0 and E1 <= 0.0:
+                if fixed[0] and fixed[1]:
+                    break  # rest at both ends: no plan crosses it (the caller splits it)
                 E1 = E
             cuts.append(cut_at(data, i, E0, E1, fixed))
     return cuts
@@ -121,7 +135,7 @@ def violated_cuts(data: ExactData, sol: ExactSolution, tol: float = CUT_TOL) -> 
     cuts = []
     for i in range(n):
         if times[i] > sol.t[i] + tol:
-            cuts.append(cut_at(data, i, float(sol.E[i]), float(sol.E[i + 1]), (i == 0, i == n - 1)))
+            cuts.append(cut_at(data, i, float(sol.E[i]), float(sol.E[i + 1]), data.fixed_pair(i)))
     return cuts
 
 
@@ -147,9 +161,47 @@ class LoopResult:
     stopped: str | None = None
 
 
+@dataclass(frozen=True)
+class Replay:
+    """What a referee says about a solution of a route with a journey: the simulator's
+    arrival, node times (the arrival at a stop's node) and departures from the stops [s]."""
+
+    arrival: float
+    times: np.ndarray
+    departures: np.ndarray
+
+
+def window_excess(
+    data: ExactData, times: np.ndarray, departures: np.ndarray, sol: ExactSolution
+) -> np.ndarray:
+    """Seconds by which each window bound of ``data`` is missed at the node times, beyond the
+    model's own violation (soft windows); negative inside."""
+    at = data.bound_times(times, departures)
+    excess = np.array([b.excess(float(x)) for b, x in zip(data.bounds, at, strict=True)])
+    if sol.violation is not None:
+        excess = excess - np.asarray(sol.violation)
+    return np.where(np.isfinite(excess), excess, math.inf)
+
+
+def journey_met(data: ExactData, traj: Any, sol: ExactSolution, tol: float) -> bool:
+    """Whether the replay ``traj`` (a :class:`~limetime_env.simulator.Trajectory`) rests at
+    every stop and meets every window bound of ``data`` within ``tol`` (beyond the model's own
+    violation with soft windows). ``True`` for a route without a journey."""
+    if not data.stops and not data.bounds:
+        return True
+    if traj.stalled or len(traj.stops) < len(data.stops):
+        return False
+    if not all(visit.stopped for visit in traj.stops):
+        return False
+    if not data.bounds:
+        return True
+    departures = np.array([visit.departure for visit in traj.stops])
+    return bool(np.all(window_excess(data, np.asarray(traj.t), departures, sol) <= tol))
+
+
 def run_cut_loop(
     lp: ExactLP,
-    referee: Callable[[ExactSolution], float],
+    referee: Callable[[ExactSolution], float | Replay],
     *,
     tol: float = ARRIVAL_TOL,
     max_rounds: int = MAX_CUT_ROUNDS,
@@ -160,6 +212,13 @@ def run_cut_loop(
     ``deadline="max"``: arrival ≤ T + tol. ``"equal"``: also arrival ≥ T − tol; when the
     ``max`` solution arrives early, the inner restriction :meth:`ExactLP.set_arrival_floor`
     (tangents at the current point) is added and updated each round.
+
+    Journeys (``data.bounds``): every window bound must hold within ``tol`` on the model's
+    exact schedule (:meth:`ExactData.schedule`) and, when the referee returns a
+    :class:`Replay`, on the simulator's node times (beyond the model's own violation with soft
+    windows). A latest bound missed is closed by cuts, like the deadline; an earliest bound
+    missed gets the floor :meth:`ExactLP.set_window_floor` at the current point, re-centred
+    each round (with stops, ``"equal"`` is such a bound at the end).
 
     A solve that HiGHS stops early (the time budget, an interrupt) ends the loop with
     ``stopped`` set; its point (if any) is checked by the referee like any other.
@@ -177,15 +236,36 @@ def run_cut_loop(
             err = on_infeasible(sol.status) if on_infeasible else None
             raise err or InfeasibleError(f"exact model: status {sol.status!r}")
         new = violated_cuts(data, sol)
-        model_arrival = float(np.sum(data.times(sol.E)))
+        model_arrival = data.arrival(sol.E)
         T = data.trip_time
         arrival = model_arrival
         late = model_arrival > T + tol
+        early_bounds: list[int] = []
+        if data.bounds:
+            t_model, dep_model = data.schedule(sol.E)
+            excess = window_excess(data, t_model, dep_model, sol)
+            late = late or any(
+                not b.lower and x > tol for b, x in zip(data.bounds, excess, strict=True)
+            )
         if not late:
-            arrival = referee(sol)
+            verdict = referee(sol)
+            if isinstance(verdict, Replay):
+                arrival = verdict.arrival
+                excess = window_excess(data, verdict.times, verdict.departures, sol)
+            else:
+                arrival = verdict
             late = not math.isfinite(arrival) or arrival > T + tol
-        early = data.deadline == "equal" and not late and arrival < T - tol
-        done = not late and not early
+            if data.bounds:
+                late = late or any(
+                    not b.lower and x > tol for b, x in zip(data.bounds, excess, strict=True)
+                )
+                early_bounds = [
+                    k
+                    for k, (b, x) in enumerate(zip(data.bounds, excess, strict=True))
+                    if b.lower and x > tol
+                ]
+        early = data.deadline == "equal" and not data.stops and not late and arrival < T - tol
+        done = not late and not early and not early_bounds
         stopped = sol.status if sol.status in EARLY_STOP else None
         if done or rounds >= max_rounds or stopped:
             return LoopResult(sol, arrival, rounds, time.perf_counter() - t0, done, stopped)
@@ -197,7 +277,12 @@ def run_cut_loop(
                     for i in range(data.n)
                 ]
             )
-        if not new and not early:
+        floors = sorted(set(early_bounds) | set(lp.window_floors))
+        if floors:
+            _, dep_model = data.schedule(sol.E)
+            for k in floors:
+                lp.set_window_floor(k, sol.E, dep_model)
+        if not new and not early and not early_bounds:
             # Model and referee disagree (general vehicles): the caller corrects the model.
             return LoopResult(sol, arrival, rounds, time.perf_counter() - t0, False)
         lp.add_exact_time_cuts(new)

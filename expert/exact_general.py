@@ -59,10 +59,12 @@ from expert.exact_cuts import (
     SolveStopped,
     cut_at,
     initial_cuts,
+    journey_met,
     run_cut_loop,
 )
-from expert.exact_model import ExactData, ExactLP, TimeBudget
-from limetime_env import Route, Vehicle
+from expert.exact_mip import run_map_loop
+from expert.exact_model import KN, ExactData, ExactLP, TimeBudget
+from limetime_env import EfficiencyMap, Route, Vehicle
 from limetime_env.constants import COMFORT_LAMBDA
 from limetime_env.physics import eta as eta_of
 from limetime_env.physics import interval_coefficients
@@ -94,6 +96,38 @@ ACTIVE_SHARE = 0.01
 power limit takes over from the force limit) when an adjacent interval uses more than this share
 of the force limit in traction (regeneration); otherwise at its speed limit (a loose tangent
 that leaves the node's energy free)."""
+
+
+def add_electric_braking(lp: ExactLP) -> None:
+    """With map cells, the electric braking force as a column of the live model, so that the
+    regenerative power tangents (:meth:`~expert.exact_model.ExactLP.set_power_tangents`) bound
+    it: ``u^e_i = −Σ_k f_ik`` over the regeneration boxes ``k`` (kN, ≥ 0). It is registered as
+    the model's ``u_regen`` block, the column those tangents constrain."""
+    boxes = lp.cells
+    assert boxes is not None, "only for a model with map cells"
+    n = lp.data.n
+    regen = np.flatnonzero(np.asarray(boxes.f_hi) <= 0.0)
+    first = lp.h.getNumCol()
+    ub = np.asarray(lp.data.regen_max, dtype=float) / KN
+    lp.h.addCols(
+        n,
+        np.zeros(n),
+        np.zeros(n),
+        ub,
+        0,
+        np.zeros(0, np.int32),
+        np.zeros(0, np.int32),
+        np.zeros(0),
+    )
+    cols = np.arange(first, first + n)
+    f = lp.var["cell_force"]
+    for i in range(n):
+        idx = np.r_[cols[i], f[i, regen]].astype(np.int32)
+        row = lp.h.getNumRow()
+        lp.h.addRow(0.0, 0.0, idx.size, idx, np.r_[1.0, np.ones(regen.size)])
+        lp.h.passRowName(row, f"electric_braking({i})")
+        lp.h.passColName(int(cols[i]), f"u_regen({i})")
+    lp.var["u_regen"] = cols
 
 
 def envelope_violation(traj: Trajectory, vehicle: Vehicle) -> float:
@@ -199,6 +233,9 @@ def _relinearise(
     c0 = np.array(data.c0, dtype=float)
     offset = np.array(data.time_offset, dtype=float)
     dts = np.diff(traj.t)
+    for visit in traj.stops:  # the interval after a stop starts at the departure
+        if visit.node < n:
+            dts[visit.node] -= visit.dwell
     lo, hi = vehicle.u_min, vehicle.u_max
     for i in range(n):
         if i < stall:
@@ -217,6 +254,7 @@ def solve_general(
     route: Route,
     vehicle: Vehicle,
     *,
+    efficiency_map: EfficiencyMap | None = None,
     comfort: float = COMFORT_LAMBDA,
     deadline: str = "max",
     arrival_tol: float = ARRIVAL_TOL,
@@ -226,6 +264,8 @@ def solve_general(
     max_iterations: int = MAX_SLP_ITERATIONS,
     fixed_eta: bool = True,
     budget: TimeBudget | None = None,
+    windows: str = "hard",
+    window_weight: float | None = None,
 ) -> ExactResult:
     """The exact plan of a general vehicle (module docstring); constant efficiencies only.
 
@@ -239,9 +279,16 @@ def solve_general(
     t0 = time.perf_counter()
     if budget is None:
         budget = TimeBudget(time_limit)
-    data = exact_data(route, vehicle, comfort=comfort, deadline=deadline)
+    data = exact_data(
+        route,
+        vehicle,
+        comfort=comfort,
+        deadline=deadline,
+        windows=windows,
+        window_weight=window_weight,
+    )
     data = replace(data, e_upper=data.e_upper * (1.0 - SPEED_MARGIN))
-    stepper = IntervalStepper(route, vehicle)
+    stepper = IntervalStepper(route, vehicle, efficiency_map)
     points: list[tuple[int, float, float]] = []
     E_plan = u_plan = None
     history: list[dict[str, Any]] = []
@@ -251,7 +298,9 @@ def solve_general(
     lp: ExactLP | None = None
     for it in range(max_iterations):
         if lp is None or not fixed_eta:
-            lp = build_lp(route, vehicle, None, data, threads=threads, budget=budget)
+            lp = build_lp(route, vehicle, efficiency_map, data, threads=threads, budget=budget)
+            if lp.cells is not None and data.regen_power is not None:
+                add_electric_braking(lp)
             lp.add_exact_time_cuts(
                 [cut_at(data, i, E0, E1, (i == 0, i == data.n - 1)) for i, E0, E1 in points]
             )
@@ -263,7 +312,7 @@ def solve_general(
             lp.set_power_tangents(refs)
 
         def model_arrival(sol: Any, d: ExactData = data) -> float:
-            return float(np.sum(d.times(sol.E)))
+            return d.arrival(sol.E)
 
         def fail(status: str, it: int = it) -> Exception:
             if status == "infeasible":
@@ -276,9 +325,14 @@ def solve_general(
                 return err
             return InfeasibleError(f"exact model: status {status!r}")
 
-        loop = run_cut_loop(
-            lp, model_arrival, tol=0.2 * arrival_tol, max_rounds=max_rounds, on_infeasible=fail
-        )
+        if lp.cells is None:
+            loop = run_cut_loop(
+                lp, model_arrival, tol=0.2 * arrival_tol, max_rounds=max_rounds, on_infeasible=fail
+            )
+        else:  # map cells: LP relaxation, MILP, fixed cells (expert.exact_mip)
+            loop, map_notes = run_map_loop(
+                lp, model_arrival, tol=0.2 * arrival_tol, max_rounds=max_rounds, on_infeasible=fail
+            )
         rounds += loop.rounds
         if loop.stopped and not loop.solution.has_values:
             break
@@ -303,6 +357,8 @@ def solve_general(
             else mismatch <= MATCH_TOL and late <= arrival_tol
         )
         ok = ok and over <= ENVELOPE_TOL and not traj.overspeed and not traj.stalled
+        journey_ok = journey_met(data, traj, sol, arrival_tol)
+        ok = ok and journey_ok
         if has_power:
             moved = float(
                 np.max(np.abs(tangent_refs(data, sol.E, np.asarray(sol.u), vehicle) - refs))
@@ -317,11 +373,15 @@ def solve_general(
             route=route,
             solution=sol,
             trajectory=traj,
-            model_energy=sol.objective - sol.comfort,
+            model_energy=sol.objective - sol.comfort - sol.penalty,
             solve_seconds=time.perf_counter() - t0,
             rounds=rounds,
             n_cuts=len(lp.cuts),
-            model_size=(h.getNumCol(), 0, h.getNumRow()),
+            model_size=(
+                h.getNumCol(),
+                int(lp.var["cell"].size) if "cell" in lp.var else 0,
+                h.getNumRow(),
+            ),
             notes={"slp": history, "converged": ok},
             data=data,
         )
@@ -331,6 +391,7 @@ def solve_general(
             and over <= ENVELOPE_TOL
             and not traj.overspeed
             and not traj.stalled
+            and journey_ok
         )
         if feasible and (best is None or sol.objective < best.solution.objective):
             best = result
@@ -370,6 +431,7 @@ def solve_general(
             return solve_general(
                 route,
                 vehicle,
+                efficiency_map=efficiency_map,
                 comfort=comfort,
                 deadline=deadline,
                 arrival_tol=arrival_tol,
@@ -379,6 +441,8 @@ def solve_general(
                 max_iterations=max_iterations,
                 fixed_eta=False,
                 budget=budget,
+                windows=windows,
+                window_weight=window_weight,
             )
         last = history[-1]
         raise InfeasibleError(
@@ -477,3 +541,31 @@ def solve_general_refined(
     }
     result.solve_seconds = time.perf_counter() - t0
     return result
+
+
+MAP_FINE_LENGTH = (200.0,)
+"""Refinement levels of :func:`solve_general_map` (one: each linearisation step with map
+cells runs MILPs, so the 50 m level of constant efficiencies costs minutes on long routes)."""
+
+
+def solve_general_map(
+    route: Route,
+    vehicle: Vehicle,
+    efficiency_map: EfficiencyMap,
+    max_interval_length: float | None = None,
+    **options: Any,
+) -> ExactResult:
+    """A general vehicle with an efficiency map: :func:`solve_general_refined` (or
+    :func:`solve_general` on intervals of at most ``max_interval_length``) with the map's
+    cells in every linearisation step (:func:`expert.exact_model.add_efficiency_cells`; each
+    step runs the map loop of :mod:`expert.exact_mip`) and the replay priced with the map."""
+    if max_interval_length is not None:
+        return solve_general(
+            route.split(float(max_interval_length)),
+            vehicle,
+            efficiency_map=efficiency_map,
+            **options,
+        )
+    return solve_general_refined(
+        route, vehicle, efficiency_map=efficiency_map, fine_length=MAP_FINE_LENGTH, **options
+    )

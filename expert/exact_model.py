@@ -26,6 +26,7 @@ from expert.cells import CellBoxes
 from expert.exact_time import Cut, IntervalShape
 from expert.milp.highs import EARLY_STOP, NUMERICAL_TROUBLE, configure, has_point, run, status_word
 from expert.milp.model import INF, MilpModel
+from limetime_env.route import Stop
 
 KN = 1e3
 """Model force unit [N]."""
@@ -47,6 +48,68 @@ when the MILP is cut short."""
 
 MILP_RESERVE_CAP = 2.0
 """Largest time kept back from a MILP [s]."""
+
+WINDOW_WEIGHT_MJ_PER_S = 10.0
+"""Price of one second outside a journey window with ``windows="soft"`` [MJ/s] (2.8 kWh per
+second, per window bound). It is far above what a second of running time is worth in energy on
+a timetable the train can keep (the optimum's marginal energy per second of slack; well below
+1 MJ/s on the thesis routes and the TTOBench tracks at 1.15 × their minimum running time), so a
+soft plan only leaves a window where the windows cannot all be met, and then by about as little
+as the vehicle's limits allow: it buys a second of punctuality for up to 10 MJ."""
+
+
+@dataclass(frozen=True)
+class WindowBound:
+    """One bound of a journey window, on a node time of the exact model.
+
+    Attributes:
+        label: ``"timing point 12500 m"``, ``"arrival at stop 15000 m"`` or ``"departure from
+            stop 15000 m"``.
+        position: Where [m].
+        node: The node index.
+        stop: For a departure bound, the index of the stop (in :attr:`ExactData.stops`);
+            ``None`` for a passing or arrival time (the node's time).
+        lower: ``True`` for an earliest bound, ``False`` for a latest one.
+        value: The bound [s].
+    """
+
+    label: str
+    position: float
+    node: int
+    stop: int | None
+    lower: bool
+    value: float
+
+    def excess(self, time: float) -> float:
+        """Seconds by which ``time`` lies on the wrong side of the bound (negative inside)."""
+        return self.value - time if self.lower else time - self.value
+
+
+@dataclass(frozen=True)
+class AccelLimits:
+    """Acceleration limits of the exact model, with the vehicle's true resistance (SI).
+
+    The acceleration at a node of interval i under force ``u_i`` is ``a = (f − c0_i − c1 v −
+    c2_i v²)/(mρ)`` with the applied force ``f``; :func:`add_acceleration_limits` bounds it at
+    both end nodes of every interval by linear rows in ``(u_i, E)`` (see there).
+
+    Attributes:
+        max_acceleration: ``a ≤`` this [m/s²], or ``None``.
+        max_deceleration: ``−a ≤`` this [m/s²] (positive), or ``None``.
+        c0: True constant resistance per interval (rolling, grade, curve) [N].
+        c1: Linear resistance [N/(m/s)].
+        c2: True quadratic resistance per interval [N/(m/s)²].
+        m_rho: Inertial mass [kg].
+        v_ref: Speed [m/s] of the tangent that bounds ``c1 v`` from above (deceleration rows).
+    """
+
+    max_acceleration: float | None
+    max_deceleration: float | None
+    c0: np.ndarray
+    c1: float
+    c2: np.ndarray
+    m_rho: float
+    v_ref: float
 
 
 class TimeBudget:
@@ -124,6 +187,14 @@ class ExactData:
             correction of general vehicles; 0 for the thesis vehicle).
         traction_power: Traction power limit [W] or ``None``.
         regen_power: Regenerative power limit [W] or ``None``.
+        stops: The route's stops (the train rests at their nodes: ``E = 0``).
+        stop_nodes: Their node indices.
+        bounds: Window bounds on node times (:class:`WindowBound`), hard or soft.
+        soft_windows: Penalise window violations (:attr:`window_weight`) instead of
+            forbidding them.
+        window_weight: Price of a second outside a window [J/s] (soft windows).
+        e_lower: Lower bound of ``E_j`` (speed windows ``v_min``) [J/kg], or ``None`` (0).
+        accel: Acceleration limits (:class:`AccelLimits`), or ``None``.
     """
 
     lengths: np.ndarray
@@ -144,6 +215,13 @@ class ExactData:
     time_offset: np.ndarray | None = None
     traction_power: float | None = None
     regen_power: float | None = None
+    stops: tuple[Stop, ...] = ()
+    stop_nodes: tuple[int, ...] = ()
+    bounds: tuple[WindowBound, ...] = ()
+    soft_windows: bool = False
+    window_weight: float = WINDOW_WEIGHT_MJ_PER_S * MJ
+    e_lower: np.ndarray | None = None
+    accel: AccelLimits | None = None
     shapes: tuple[IntervalShape, ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -178,6 +256,46 @@ class ExactData:
             [s.time(float(E[i]), float(E[i + 1])) for i, s in enumerate(self.shapes)]
         ) + np.asarray(self.time_offset)
 
+    def arrival(self, E: np.ndarray) -> float:
+        """Exact arrival [s] of the node energies ``E``: the interval times summed, with the
+        dwells of the stops (:meth:`schedule`)."""
+        if not self.stops:
+            return float(np.sum(self.times(E)))
+        return float(self.schedule(E)[0][-1])
+
+    def fixed_energy(self, j: int) -> float | None:
+        """The fixed energy of node ``j`` (``E_0``, ``E_N``, 0 at a stop), else ``None``."""
+        if j == 0:
+            return self.e_start
+        if j == self.n:
+            return self.e_end
+        return 0.0 if j in self.stop_nodes else None
+
+    def fixed_pair(self, i: int) -> tuple[bool, bool]:
+        """Whether the start and the end node of interval ``i`` are fixed."""
+        return self.fixed_energy(i) is not None, self.fixed_energy(i + 1) is not None
+
+    def schedule(self, E: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(node times, departures)`` [s] of the node energies ``E`` by the exact interval
+        times and the simulator's dwell rule (:meth:`~limetime_env.route.Stop.departure_time`):
+        the time of a stop node is its arrival, the departure that of each stop."""
+        dt = self.times(E)
+        t = np.zeros(self.n + 1)
+        dep = np.zeros(len(self.stops))
+        at = {j: k for k, j in enumerate(self.stop_nodes)}
+        clock = 0.0
+        for j in range(1, self.n + 1):
+            clock += float(dt[j - 1])
+            t[j] = clock
+            k = at.get(j)
+            if k is not None:
+                clock = dep[k] = self.stops[k].departure_time(clock)
+        return t, dep
+
+    def bound_times(self, t: np.ndarray, departures: np.ndarray) -> np.ndarray:
+        """The time each window bound constrains, from node times and departures [s]."""
+        return np.array([t[b.node] if b.stop is None else departures[b.stop] for b in self.bounds])
+
 
 # ---------------------------------------------------------------------------- blocks
 def add_exact_variables(model: MilpModel, data: ExactData) -> None:
@@ -185,10 +303,15 @@ def add_exact_variables(model: MilpModel, data: ExactData) -> None:
 
     ``0 ≤ E_j ≤ V_j²/2`` with ``V_j`` the node speed limit (both nodes of a segment: as E is
     monotone within an interval, the limit then holds at every point), ``E_0``, ``E_N`` fixed;
-    ``−(F_regen + F_friction) ≤ u_i ≤ F_traction``; ``t_i ≥ 0``.
+    ``−(F_regen + F_friction) ≤ u_i ≤ F_traction``; ``t_i ≥ 0``. At a stop ``E_j = 0``; a
+    speed window's ``v_min`` gives ``E_j ≥ v_min²/2`` (:attr:`ExactData.e_lower`).
     """
     n = data.n
     lo, hi = np.zeros(n + 1), np.asarray(data.e_upper, dtype=float).copy()
+    if data.e_lower is not None:
+        lo = np.minimum(np.asarray(data.e_lower, dtype=float), hi)
+    for j in data.stop_nodes:  # the train rests at a stop
+        lo[j] = hi[j] = 0.0
     lo[0] = hi[0] = data.e_start
     lo[-1] = hi[-1] = data.e_end
     model.add_variables("E", n + 1, lb=lo, ub=hi)
@@ -274,16 +397,128 @@ def add_efficiency_cells(model: MilpModel, data: ExactData, boxes: CellBoxes) ->
     model.add_objective(f, ds[:, None] * boxes.factor[None, :] * KN / MJ)
 
 
+def add_dwell(model: MilpModel, data: ExactData) -> None:
+    """One dwell variable per stop, ``w_k ≥`` the stop's minimum dwell [s].
+
+    The departure from stop k is its arrival plus ``w_k``. The simulator departs at
+    ``max(arrival + min_dwell, departure_earliest)``, the earliest the stop allows
+    (:meth:`~limetime_env.route.Stop.departure_time`); the model's ``w_k`` may be longer, which
+    only makes the model's later times late against the simulator's (a latest bound met by the
+    model is met by the replay). Standing longer than needed never saves energy (the time is
+    worth more running), and earliest bounds are enforced on the replay's own times (the
+    floors of :meth:`ExactLP.set_window_floor`), never through ``w_k``.
+    """
+    if data.stops:
+        model.add_variables(
+            "dwell", len(data.stops), lb=np.array([s.min_dwell for s in data.stops])
+        )
+
+
+def _node_time_terms(model: MilpModel, data: ExactData, node: int, stop: int | None) -> list:
+    """Terms of the model's time of ``node`` (departure from ``stop`` if given): the interval
+    times before it and the dwells of the stops passed."""
+    t = model.variables["t"]
+    terms: list = [(t[None, :node], 1.0)] if node > 0 else []
+    if data.stops:
+        if "dwell" not in model.variables:  # a model built without add_dwell
+            add_dwell(model, data)
+        w = model.variables["dwell"]
+        passed = [k for k, j in enumerate(data.stop_nodes) if j < node or k == stop]
+        if passed:
+            terms.append((w[None, passed], 1.0))
+    return terms
+
+
 def add_deadline(model: MilpModel, data: ExactData) -> None:
-    """``Σ_i t_i ≤ T_max − Σ_i δt_i`` (δt: time offsets of general vehicles).
+    """``Σ_i t_i (+ Σ_k w_k) ≤ T_max − Σ_i δt_i`` (δt: time offsets of general vehicles;
+    ``w_k``: dwell at the stops).
 
     ``deadline="equal"`` adds, only if needed, an inner tangent restriction later
     (:meth:`ExactLP.set_arrival_floor`).
     """
-    t = model.variables["t"]
     assert data.time_offset is not None, "ExactData.__post_init__ fills time_offset"
     rhs = data.trip_time - float(np.sum(data.time_offset))
-    model.add_constraints("deadline", [(t[None, :], 1.0)], hi=rhs, labels=["arrival"])
+    terms = _node_time_terms(model, data, data.n, None)
+    model.add_constraints("deadline", terms, hi=rhs, labels=["arrival"])
+
+
+def window_rhs(data: ExactData, b: WindowBound) -> float:
+    """Right-hand side of the window row of ``b``: the bound less the time offsets before."""
+    assert data.time_offset is not None, "ExactData.__post_init__ fills time_offset"
+    return b.value - float(np.sum(np.asarray(data.time_offset)[: b.node]))
+
+
+def add_windows(model: MilpModel, data: ExactData) -> None:
+    """Journey windows as rows on the model's node times (one block ``window(k)`` per bound).
+
+    The time of node j is ``Σ_{i<j} (t_i + δt_i) + Σ`` the dwells of the stops before it (of
+    a departure: also its own). Hard: ``time ≥ earliest`` / ``time ≤ latest``. Soft: with a
+    violation ``σ_k ≥ 0`` [s], ``time + σ_k ≥ earliest`` / ``time − σ_k ≤ latest``, and
+    ``window_weight · σ_k`` in the objective.
+
+    The ``t_i`` lie above the tangents of the exact time, so a latest bound met by the model
+    is met by the exact times once the cut loop has closed the gap (as for the deadline); an
+    earliest bound is a reversed convex constraint in E and is enforced on the exact times by
+    the floors of :meth:`ExactLP.set_window_floor`.
+    """
+    if not data.bounds:
+        return
+    sigma = None
+    if data.soft_windows:
+        sigma = model.add_variables("window_violation", len(data.bounds), lb=0.0)
+        model.add_objective(sigma, data.window_weight / MJ)
+    for k, b in enumerate(data.bounds):
+        terms = _node_time_terms(model, data, b.node, b.stop)
+        if sigma is not None:
+            terms.append((sigma[None, [k]], 1.0 if b.lower else -1.0))
+        rhs = window_rhs(data, b)
+        if not terms:  # a bound at the start (t = 0): a constant
+            if b.excess(0.0) > 0.0 and sigma is None:
+                raise ValueError(f"{b.label}: window bound {b.value:g} s excludes t = 0")
+            continue
+        lo, hi = (rhs, INF) if b.lower else (-INF, rhs)
+        model.add_constraints(f"window({k})", terms, lo=lo, hi=hi, labels=[b.label])
+
+
+def add_acceleration_limits(model: MilpModel, data: ExactData) -> None:
+    """``−D ≤ a ≤ A`` at both end nodes of every interval, linear in ``(u_i, E_j)``.
+
+    At node j of interval i, ``mρ a = f − c0_i − c1 v − 2 c2_i E_j`` (``v² = 2E``). The rows
+    bound the **command** ``u_i`` in place of the applied force ``f``: in traction ``f ≤ u``
+    (``min(u, P/v)``), in braking ``f ≥ u`` (power-limited regeneration, then friction), so
+    ``(u − R)/mρ ≤ A`` bounds the acceleration and ``(R − u)/mρ ≤ D`` the deceleration wherever
+    the command applies. (The model keeps the command inside the power envelope anyway, so
+    ``f = u`` for its plans.) Within an interval ``E`` is monotone and the resistance ``R(v) =
+    c0 + c1 v + c2 v²`` monotone in ``v``, so with ``u`` constant these bounds at the two end
+    nodes hold at every point between them, including the envelope's kinks (where the applied
+    braking force, and with it the true deceleration, peaks for power-limited regeneration:
+    bounding the command bounds it there too). The ``c1 v`` term is not linear in E; it is
+    replaced by a linear bound on the safe side: ``−c1 v ≤ −c1 (v̂_j/Ê_j) E`` (the chord of the
+    convex ``−c1√(2E)`` over the node's range ``[0, Ê_j]``) for the acceleration, and ``c1 v ≤
+    c1 (v_ref/2 + E/v_ref)`` (its tangent at ``v_ref``) for the deceleration. For ``c1 = 0``
+    (the thesis vehicle and every closed-form vehicle) the rows are exact: ``a = (u − c0)/mρ
+    + η E`` is affine in the node energies.
+    """
+    acc = data.accel
+    if acc is None or (acc.max_acceleration is None and acc.max_deceleration is None):
+        return
+    n = data.n
+    E, u = model.variables["E"], model.variables["u"]
+    c0 = np.asarray(acc.c0, dtype=float)
+    c2 = np.asarray(acc.c2, dtype=float)
+    e_up = np.maximum(np.asarray(data.e_upper, dtype=float), 1e-9)
+    chord = acc.c1 * np.sqrt(2.0 * e_up) / e_up  # −c1 v ≤ −chord_j E on [0, Ê_j]
+    for side, name in ((0, "start"), (1, "end")):
+        nodes = np.arange(n) + side
+        if acc.max_acceleration is not None:
+            rhs = (acc.max_acceleration * acc.m_rho + c0) / KN
+            coef = -(2.0 * c2 + chord[nodes]) / KN
+            model.add_constraints(f"acceleration_{name}", [(u, 1.0), (E[nodes], coef)], hi=rhs)
+        if acc.max_deceleration is not None:
+            y = max(acc.v_ref, 1e-3)
+            rhs = (acc.max_deceleration * acc.m_rho - c0 - 0.5 * acc.c1 * y) / KN
+            coef = (2.0 * c2 + acc.c1 / y) / KN
+            model.add_constraints(f"deceleration_{name}", [(u, -1.0), (E[nodes], coef)], hi=rhs)
 
 
 def add_comfort_terms(model: MilpModel, data: ExactData) -> None:
@@ -323,6 +558,9 @@ class ExactSolution:
         battery: Battery energy the model counts per interval [J].
         bound: HiGHS's best bound on the objective [J] (the MIP dual bound; the objective
             itself for an LP solved to optimality; NaN when unknown).
+        violation: Model's violation per window bound [s] (soft windows), else ``None``.
+        penalty: The soft windows' term of the objective [J] (0 when hard).
+        dwell: Model dwell per stop [s] (an upper bound of the replay's: :func:`add_dwell`).
     """
 
     status: str
@@ -335,6 +573,9 @@ class ExactSolution:
     mip_gap: float
     battery: np.ndarray | None = None
     bound: float = math.nan
+    violation: np.ndarray | None = None
+    penalty: float = 0.0
+    dwell: np.ndarray | None = None
 
     @property
     def has_values(self) -> bool:
@@ -368,7 +609,10 @@ class ExactLP:
             add_force_split(model, data)
         else:
             add_efficiency_cells(model, data, cells)
+        add_dwell(model, data)
         add_deadline(model, data)
+        add_windows(model, data)
+        add_acceleration_limits(model, data)
         add_comfort_terms(model, data)
         self.model = model
         self.var = model.variables
@@ -387,6 +631,7 @@ class ExactLP:
         self.cuts: list[Cut] = []
         self._power_rows: dict[tuple[str, int, int], int] = {}
         self._floor_row: int | None = None
+        self._window_floors: dict[int, int] = {}
         self._comfort_cols = np.r_[
             self.var.get("comfort", np.zeros(0, int)), self.var["comfort_prev"]
         ].astype(int)
@@ -474,11 +719,79 @@ class ExactLP:
         return self.var.get("u_regen")
 
     def set_deadline(self, trip_time: float) -> None:
-        """Change ``T_max`` (right-hand side of the deadline row)."""
+        """Change ``T_max`` (right-hand side of the deadline row); the window rows follow the
+        time offsets."""
         self.data = replace(self.data, trip_time=trip_time)
         assert self.data.time_offset is not None, "ExactData.__post_init__ fills time_offset"
         rhs = trip_time - float(np.sum(self.data.time_offset))
         self.h.changeRowBounds(self.rows["deadline"].start, -INF, rhs)
+        for k, b in enumerate(self.data.bounds):
+            block = self.rows.get(f"window({k})")
+            if block is not None:
+                r = window_rhs(self.data, b)
+                self.h.changeRowBounds(block.start, *((r, INF) if b.lower else (-INF, r)))
+
+    def set_window_floor(self, k: int, E: np.ndarray, departures: np.ndarray) -> None:
+        """An earliest bound ``k`` on the exact times, as an inner restriction at ``E``.
+
+        The exact time of a node is at least the sum of the tangents of ``T_i`` (each below
+        ``T_i``) over its leg plus the time offsets, plus the departure of the leg's stop; that
+        departure is ``max(arrival + min_dwell, departure_earliest)`` (the simulator's rule), at
+        least the constant ``departure_earliest``, or at least the previous leg's lower bound
+        plus the minimum dwell: of the two, the branch that is larger at ``E``
+        (``departures``: the schedule's at ``E``). The row ``Σ tangents (+ σ_k) ≥ earliest −
+        constants`` is linear in E, implies the bound for the exact times (hence for the
+        replay, which they are for thesis-type vehicles and at the fixed point of a general
+        one), and is tight at ``E``. Created on first use, re-centred on later calls.
+        """
+        from expert.exact_cuts import cut_at  # the cut module builds on this one
+
+        d = self.data
+        b = d.bounds[k]
+        coef = np.zeros(d.n + 1)
+        const = 0.0
+        offset = np.asarray(d.time_offset)
+        node = b.node
+        extra = 0.0 if b.stop is None else d.stops[b.stop].min_dwell
+        if b.stop is not None:  # a departure: the rule's constant branch is its own floor
+            de = d.stops[b.stop].departure_earliest
+            if de is not None and de >= departures[b.stop] - 1e-9:
+                const, node, extra = de, -1, 0.0
+        while node > 0:
+            legs = [j for j in d.stop_nodes if j < node]
+            start = legs[-1] if legs else 0
+            for i in range(start, node):
+                c = cut_at(d, i, float(E[i]), float(E[i + 1]), d.fixed_pair(i))
+                coef[i] += c.g0
+                coef[i + 1] += c.g1
+                const += c.c + float(offset[i])
+            const += extra
+            if not legs:
+                break
+            s = d.stop_nodes.index(start)
+            stop = d.stops[s]
+            de = stop.departure_earliest
+            if de is not None and de >= departures[s] - 1e-9:
+                const += de
+                break
+            node, extra = start, stop.min_dwell
+        Ecols = self.var["E"]
+        r = self._window_floors.get(k)
+        if r is None:
+            r = self.h.getNumRow()
+            self.h.addRow(-INF, INF, 0, np.zeros(0, np.int32), np.zeros(0))
+            self.h.passRowName(r, f"window_floor({k})")
+            self._window_floors[k] = r
+            if "window_violation" in self.var:
+                self.h.changeCoeff(r, int(self.var["window_violation"][k]), 1.0)
+        for j in range(d.n + 1):
+            self.h.changeCoeff(r, int(Ecols[j]), float(coef[j]))
+        self.h.changeRowBounds(r, b.value - const, INF)
+
+    @property
+    def window_floors(self) -> tuple[int, ...]:
+        """The window bounds that have a floor row (:meth:`set_window_floor`)."""
+        return tuple(self._window_floors)
 
     def set_time_offset(self, offset: np.ndarray) -> None:
         """Change the per-interval time offsets δt (general vehicles)."""
@@ -613,7 +926,28 @@ class ExactLP:
         for name in blocks:
             cols = self.var[name].reshape(self.data.n, -1)
             battery += (cost[cols] * x[cols]).sum(axis=1) * MJ
-        return ExactSolution(status, E, u, t, objective, comfort, cells, gap, battery, bound)
+        violation = None
+        penalty = 0.0
+        if "window_violation" in self.var:
+            cols = self.var["window_violation"]
+            violation = np.maximum(x[cols], 0.0)
+            penalty = float(cost[cols] @ x[cols]) * MJ
+        dwell = x[self.var["dwell"]] if "dwell" in self.var else None
+        return ExactSolution(
+            status,
+            E,
+            u,
+            t,
+            objective,
+            comfort,
+            cells,
+            gap,
+            battery,
+            bound,
+            violation,
+            penalty,
+            dwell,
+        )
 
     def _run(self, reserve: float) -> str:
         """One HiGHS run with the remaining budget as its time limit; its status word."""

@@ -9,11 +9,14 @@ PWA is involved) and ``region`` zeros; ``battery_energy`` is the model's per-int
 energy, ``energy_J`` the **simulator's** total; ``extra`` holds the cut loop's account
 (rounds, cuts, energy discrepancy, refinements, SLP history).
 
-Status: ``optimal`` for thesis-type vehicles (a convex LP solved to the cut tolerance, or, with a
-map, a MILP bound within 1e-4 of the plan: ``mip_gap`` is that certificate); ``gap limit`` when
-the map loop stopped above 1e-4; general vehicles are a fixed point of the sequential
-linearisation (the power envelope makes the problem non-convex), reported as ``local optimum
-(sequential linearisation)`` and never as proven optimal.
+Status of thesis-type vehicles: from the certificate of :mod:`expert.certify` (a lower bound of
+the true problem over constant-force plans on the solved intervals; ``lower_bound_J`` and
+``certified_gap`` of the plan): ``optimal`` when the certified gap ``(objective − bound)/bound`` is
+within the MIP gap tolerance (``mip_rel_gap``, 1e-4 by default), else ``feasible (certified gap
+x %)``; ``mip_gap`` stays the map loop's gap between its own model's bound and the plan. Without a
+certificate: ``optimal`` / ``gap limit`` from that gap as before. General vehicles are a fixed
+point of the sequential linearisation (the power envelope makes the problem non-convex),
+reported as ``local optimum (sequential linearisation)`` and never as proven optimal.
 
 A solve cut short by ``time_limit`` (which bounds the whole solve, every cut round, MILP,
 refinement and linearisation step together) is reported as ``time limit`` (``interrupted``
@@ -30,22 +33,27 @@ from typing import Any
 
 import numpy as np
 
+from expert.certify import certified_status, certify_result
+from expert.discretisation import solve_mesh
 from expert.errors import InfeasiblePlanError, NoSolutionError, SolveStopped
 from expert.exact import (
     MIN_MEAN_SPEED,
+    WINDOW_MODES,
     ExactResult,
     exact_data,
     is_closed_form,
     slowest_trip_error,
-    solve_thesis_type,
+    split_intervals,
 )
 from expert.exact_cuts import ARRIVAL_TOL
-from expert.exact_general import solve_general, solve_general_refined
-from expert.exact_model import ExactLP
+from expert.exact_general import solve_general_map
+from expert.exact_model import MJ, ExactLP
 from expert.plan import Plan, assemble_plan
 from expert.problem import Problem, SolverOptions
 from expert.spec import BuiltModel, Decoded
+from limetime_env import Route
 from limetime_env._validate import json_ready
+from limetime_env.windows import check_windows
 
 
 def _solver_kwargs(solver: SolverOptions) -> dict[str, Any]:
@@ -56,8 +64,74 @@ def _solver_kwargs(solver: SolverOptions) -> dict[str, Any]:
     }
 
 
+def _flag(extra: dict[str, Any], name: str) -> bool | None:
+    value = extra.get(name)
+    if value is None or isinstance(value, bool | np.bool_):
+        return None if value is None else bool(value)
+    raise ValueError(f"{name} must be True, False or None, got {value!r}")
+
+
+def journey_problem(problem: Problem) -> Problem:
+    """The problem the exact model solves (module docstring of :mod:`expert.exact`):
+
+    * train length (``train_length``, default: when the vehicle has a length):
+      :meth:`~limetime_env.route.Route.for_train_length`, so that the plan is made and
+      replayed against the limits a train of that length must keep;
+    * acceleration limits (``acceleration_limits``, default: when the vehicle has them): off
+      drops ``max_acceleration``/``max_deceleration`` from the vehicle the model sees;
+    * journey windows (``windows``: ``hard``, the default, or ``soft``): with ``hard`` the
+      windows are first checked by :func:`limetime_env.windows.check_windows`, and a journey
+      whose windows cannot all be met is refused with the conflicts it names;
+    * an interval with both ends at rest (next to a stop) is cut in two (a constant force
+      cannot leave and reach standstill in one interval).
+    """
+    extra = problem.extra
+    route, vehicle = problem.route, problem.vehicle
+    train = _flag(extra, "train_length")
+    if train and vehicle.length is None:
+        raise ValueError(
+            f"train_length=True needs a vehicle with a length; vehicle {vehicle.name!r} has none "
+            "(leave train_length out, or pass False)"
+        )
+    if train is not False and vehicle.length is not None:
+        route = route.for_train_length(vehicle.length)
+    if _flag(extra, "acceleration_limits") is False:
+        vehicle = vehicle.replace(max_acceleration=None, max_deceleration=None)
+    windows = extra.get("windows", "hard")
+    if windows not in WINDOW_MODES:
+        raise ValueError(f"windows must be one of {', '.join(WINDOW_MODES)}, got {windows!r}")
+    if route.has_windows and windows == "hard":
+        check = check_windows(route, vehicle, train_length=False)  # route already adjusted
+        if not check.feasible:
+            raise InfeasiblePlanError(
+                f"the journey's windows on route {route.name!r} cannot all be met by vehicle "
+                f"{vehicle.name!r}: {'; '.join(check.conflicts + check.issues)}; plan with "
+                "windows='soft' (--windows soft) to penalise the violations instead",
+                min_time=check.minimum_trip_time,
+            )
+    route = split_rest_intervals(route)
+    return problem.replace(route=route, vehicle=vehicle)
+
+
+def split_rest_intervals(route: Route) -> Route:
+    """``route`` with every control interval whose two nodes are at rest (the start at
+    ``v_start = 0``, a stop, the end at ``v_end = 0``) cut into two equal halves."""
+    rest = set(route.stop_nodes)
+    if route.v_start == 0.0:
+        rest.add(0)
+    if route.v_end == 0.0:
+        rest.add(route.n)
+    which = [i for i in range(route.n) if i in rest and i + 1 in rest]
+    return split_intervals(route, which) if which else route
+
+
 def solve_exact_problem(problem: Problem, solver: SolverOptions) -> Plan:
-    """The registry's solve hook: ``(Problem, SolverOptions) → Plan``."""
+    """The registry's solve hook: ``(Problem, SolverOptions) → Plan``.
+
+    The route, vehicle and journey options are resolved first (:func:`journey_problem`); the
+    plan's route is the route solved (with the train-length limits)."""
+    original = problem
+    problem = journey_problem(problem)
     extra = dict(problem.extra)
     tol = float(extra.get("arrival_tol", ARRIVAL_TOL))
     length = extra.get("max_interval_length")
@@ -66,6 +140,10 @@ def solve_exact_problem(problem: Problem, solver: SolverOptions) -> Plan:
         "deadline": problem.deadline,
         "arrival_tol": tol,
     }
+    if problem.route.has_windows:
+        common["windows"] = extra.get("windows", "hard")
+        if extra.get("window_weight") is not None:
+            common["window_weight"] = float(extra["window_weight"])
     kw = _solver_kwargs(solver)
     t0 = time.perf_counter()
     too_slow = slowest_trip_error(problem.route)
@@ -73,30 +151,31 @@ def solve_exact_problem(problem: Problem, solver: SolverOptions) -> Plan:
         raise InfeasiblePlanError(str(too_slow), max_time=problem.route.length / MIN_MEAN_SPEED)
     try:
         if is_closed_form(problem.vehicle):
-            res = solve_thesis_type(
-                problem.route,
+            res = solve_mesh(  # the mesh: max_interval_length (expert.discretisation)
+                problem.route, problem.vehicle, problem.efficiency_map, length, **common, **kw
+            )
+            limit = solver.time_limit
+            left = None if limit is None else limit - (time.perf_counter() - t0)
+            res = certify_result(
+                res,
                 problem.vehicle,
                 problem.efficiency_map,
-                max_interval_length=length,
-                **common,
-                **kw,
+                arrival_tol=tol,
+                threads=solver.threads,
+                time_limit=left,
             )
         else:
-            if problem.efficiency_map is not None:
-                raise ValueError(
-                    f"formulation 'exact' for vehicle {problem.vehicle.name!r} (r1 or power "
-                    "limits) supports constant efficiencies only; drop the efficiency map"
-                )
             kw.pop("mip_rel_gap")
-            if length is not None:
-                res = solve_general(
-                    problem.route.split(float(length)), problem.vehicle, **common, **kw
+            if problem.efficiency_map is not None:  # map cells in the linearisation
+                res = solve_general_map(
+                    problem.route, problem.vehicle, problem.efficiency_map, length, **common, **kw
                 )
             else:
-                res = solve_general_refined(problem.route, problem.vehicle, **common, **kw)
+                res = solve_mesh(problem.route, problem.vehicle, None, length, **common, **kw)
     except SolveStopped as stop:
         raise NoSolutionError(_no_plan_message(problem, solver, stop)) from None
-    return to_plan(res, problem, solver, time.perf_counter() - t0)
+    # the plan carries the vehicle as given (its limits are what the replay reports against)
+    return to_plan(res, problem.replace(vehicle=original.vehicle), solver, time.perf_counter() - t0)
 
 
 def _no_plan_message(problem: Problem, solver: SolverOptions, stop: SolveStopped) -> str:
@@ -110,6 +189,41 @@ def _no_plan_message(problem: Problem, solver: SolverOptions, stop: SolveStopped
         f"command line); it bounds the whole solve: give at least {max(10 * limit, 1.0):g} s, "
         "or no limit"
     )
+
+
+def journey_extra(res: ExactResult, problem: Problem) -> dict[str, Any]:
+    """The plan's account of the real-line options: the train length whose limits were used
+    (``train_length_m``, ``None`` for the route's own), whether acceleration limits were
+    constraints, and on a route with a journey the window mode, the soft penalty and each
+    window bound against the **replay**'s time (``window_violations``)."""
+    veh, extra = problem.vehicle, problem.extra
+    has_limits = veh.max_acceleration is not None or veh.max_deceleration is not None
+    out: dict[str, Any] = {
+        "train_length_m": res.route.metadata.get("train_length_m"),
+        "acceleration_limits": has_limits and extra.get("acceleration_limits") is not False,
+    }
+    data = res.data
+    if not res.route.has_windows or data is None:
+        return out
+    traj = res.trajectory
+    departures = np.full(len(data.stops), math.nan)
+    for k, visit in enumerate(traj.stops):
+        departures[k] = visit.departure
+    times = data.bound_times(np.asarray(traj.t, dtype=float), departures)
+    out["windows"] = "soft" if data.soft_windows else "hard"
+    out["window_penalty_MJ"] = res.solution.penalty / MJ
+    out["window_bounds"] = [
+        {
+            "label": b.label,
+            "position_m": b.position,
+            "bound": "earliest" if b.lower else "latest",
+            "bound_s": b.value,
+            "time_s": float(x),
+            "violation_s": max(0.0, b.excess(float(x))),
+        }
+        for b, x in zip(data.bounds, times, strict=True)
+    ]
+    return out
 
 
 def to_plan(res: ExactResult, problem: Problem, solver: SolverOptions, seconds: float) -> Plan:
@@ -138,6 +252,9 @@ def to_plan(res: ExactResult, problem: Problem, solver: SolverOptions, seconds: 
         gap = max(float(res.solution.mip_gap), float(res.notes.get("bound_gap", 0.0)))
         if status == "optimal" and gap > 1e-4 * (1 + 1e-9):
             status = "gap limit"
+    cert = res.notes.get("certificate")
+    if cert is not None and status in ("optimal", "gap limit"):  # the truth's certificate
+        status = certified_status(cert["certified_gap_pct"] / 100.0, solver.mip_rel_gap)
     if "slp" in res.notes:  # general vehicles: a fixed point of the linearisation
         status = "local optimum (sequential linearisation)"
     if "stopped" in res.notes:  # cut short (time limit, interrupt): never optimal
@@ -156,6 +273,12 @@ def to_plan(res: ExactResult, problem: Problem, solver: SolverOptions, seconds: 
         notes.append(
             f"solved on {route.n} control intervals (route split/refined from {problem.route.n})"
         )
+    mesh = res.notes.get("discretisation")
+    if isinstance(mesh, dict) and mesh.get("error_pct") is not None:
+        notes.append(
+            f"discretisation ({mesh['mesh']}, {route.n} intervals): energy estimated "
+            f"{mesh['error_pct']:.3f} % above the converged one"
+        )
     extra = {
         "rounds": res.rounds,
         "n_cuts": res.n_cuts,
@@ -164,6 +287,7 @@ def to_plan(res: ExactResult, problem: Problem, solver: SolverOptions, seconds: 
         "model_energy_J": res.model_energy,
         "energy_discrepancy": res.discrepancy,
         **{k: v for k, v in res.notes.items() if k != "energy_discrepancy"},
+        **journey_extra(res, problem),
     }
     return assemble_plan(
         problem,
@@ -185,6 +309,8 @@ def to_plan(res: ExactResult, problem: Problem, solver: SolverOptions, seconds: 
         energy_kind="battery",
         status=status,
         mip_gap=gap,
+        lower_bound_J=None if cert is None else cert["lower_bound_MJ"] * 1e6,
+        certified_gap=None if cert is None else cert["certified_gap_pct"] / 100.0,
         solve_time_s=seconds,
         build_time_s=0.0,
         size=res.model_size,

@@ -97,6 +97,9 @@ class Plan:
         solver_options: The solver options used.
         notes: Free remarks (e.g. what was added to the thesis's formulation).
         extra: JSON-ready diagnostics of other formulations.
+        lower_bound_J: Lower bound of the true problem's objective [J] (:mod:`expert.certify`;
+            ``None`` where no bound is known, e.g. general vehicles or the thesis models).
+        certified_gap: ``(objective − lower bound)/lower bound`` [-], or ``None``.
     """
 
     formulation: str
@@ -132,6 +135,8 @@ class Plan:
     solver_options: dict[str, Any] = field(default_factory=dict)
     notes: tuple[str, ...] = ()
     extra: dict[str, Any] = field(default_factory=dict)
+    lower_bound_J: float | None = None
+    certified_gap: float | None = None
 
     def __post_init__(self) -> None:
         n = self.route.n
@@ -209,6 +214,16 @@ class Plan:
         return self.objective_J / MJ
 
     @property
+    def lower_bound_MJ(self) -> float | None:  # noqa: N802
+        """Certified lower bound of the objective [MJ], or ``None``."""
+        return None if self.lower_bound_J is None else self.lower_bound_J / MJ
+
+    @property
+    def certified_gap_pct(self) -> float | None:
+        """Certified gap [%], or ``None``."""
+        return None if self.certified_gap is None else 100.0 * self.certified_gap
+
+    @property
     def total_wheel_energy(self) -> float:
         """``Σ u Δs`` [J]."""
         return float(self.wheel_energy.sum())
@@ -281,7 +296,7 @@ class Plan:
                 out[f.name] = check.json_ready(val)
             elif f.name == "notes":
                 out[f.name] = list(val)
-            elif f.name == "mip_gap":
+            elif f.name in ("mip_gap", "lower_bound_J", "certified_gap"):
                 out[f.name] = None if val is None or not math.isfinite(val) else float(val)
             else:
                 out[f.name] = check.json_ready(val)
@@ -298,7 +313,8 @@ class Plan:
         if not isinstance(data, dict) or data.get("format") != FORMAT:
             raise ValueError(f"{source}: not a plan file (format must be {FORMAT!r})")
         names = {f.name for f in dataclasses.fields(cls)}
-        missing = sorted(names - set(data) - {"solver_options", "notes", "extra"})
+        optional = {"solver_options", "notes", "extra", "lower_bound_J", "certified_gap"}
+        missing = sorted(names - set(data) - optional)
         if missing:
             raise ValueError(f"{source}: missing keys {missing}")
         kw = {k: data[k] for k in names if k in data}
@@ -355,6 +371,8 @@ def assemble_plan(
     size: tuple[int, int, int],
     notes: tuple[str, ...] = (),
     extra: dict[str, Any] | None = None,
+    lower_bound_J: float | None = None,
+    certified_gap: float | None = None,
 ) -> Plan:
     """The one assembly of a :class:`Plan` from a solved profile, for every formulation.
 
@@ -399,6 +417,8 @@ def assemble_plan(
         solver_options=solver.to_dict(),
         notes=notes,
         extra={} if extra is None else extra,
+        lower_bound_J=lower_bound_J,
+        certified_gap=certified_gap,
     )
 
 

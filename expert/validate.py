@@ -241,7 +241,19 @@ class Validation:
         ]
         if self.trajectory.overspeed:
             lines.append(f"OVERSPEED in intervals {list(self.trajectory.overspeed_intervals)}")
+        lines += self.journey_lines()
         return "\n".join(lines)
+
+    def journey_lines(self) -> list[str]:
+        """Stops, timing points and accelerations of the replay, in the simulator's words
+        (:meth:`limetime_env.simulator.Trajectory.table_lines`, without its interval table)."""
+        traj = self.trajectory
+        if not (traj.stops or traj.timing_points or traj.stepper is not None):
+            return []
+        keep = ("stop ", "timing point ", "max acceleration", "ACCELERATION LIMIT", "DECELERATION")
+        return [
+            line for line in traj.table_lines() if line.startswith(keep) or "more (interv" in line
+        ]
 
     def _energy_diff_pct(self) -> float:
         if self.exact_energy == 0 or self.failed:
@@ -294,7 +306,25 @@ class Validation:
             "overspeed": self.trajectory.overspeed,
             "exact_speeds_mps": [_num(v) for v in self.exact_speed],
             "exact_times_s": [_num(t) for t in self.exact_time],
+            **self.journey_dict(),
         }
+
+    def journey_dict(self) -> dict[str, Any]:
+        """The replay's report of stops, timing points, accelerations and the train length
+        whose limits it checked (the keys of :meth:`limetime_env.simulator.Trajectory.to_dict`:
+        ``stops``, ``timing_points``, ``max_acceleration_mps2``, ``max_deceleration_mps2``,
+        ``acceleration_violation``, ``acceleration_violations``, ``train_length_m``)."""
+        d = self.trajectory.to_dict()
+        keys = (
+            "stops",
+            "timing_points",
+            "max_acceleration_mps2",
+            "max_deceleration_mps2",
+            "acceleration_violation",
+            "acceleration_violations",
+            "train_length_m",
+        )
+        return {k: d[k] for k in keys}
 
 
 def _fmt(x: float, spec: str) -> str:
@@ -311,12 +341,19 @@ def _num(x: float | None) -> float | None:
 
 
 def validate(plan: Plan) -> Validation:
-    """Replay ``plan`` through the exact simulator (module docstring)."""
+    """Replay ``plan`` through the exact simulator (module docstring), with the route's stops
+    and timing points, the vehicle's acceleration limits and its train length (the simulator's
+    default: when the vehicle has a length; off when the plan says it was made without it,
+    ``extra["train_length_m"]`` null)."""
+    train_length = None
+    if plan.vehicle.length is not None and "train_length_m" in plan.extra:
+        train_length = plan.extra["train_length_m"] is not None
     traj = simulate(
         plan.forces,
         plan.route,
         plan.vehicle,
         efficiency_map=plan.efficiency_map,
         e0=float(plan.E[0]),
+        train_length=train_length,
     )
     return Validation(plan, traj)
