@@ -12,8 +12,13 @@ import copy
 from pathlib import Path
 from typing import Any
 
+import gymnasium
+import gymnasium.envs.registration as gym_registration
+import gymnasium.wrappers.common as gym_wrappers_common
 import pytest
 import yaml
+
+PLAIN_TIME_LIMIT = gymnasium.wrappers.TimeLimit
 
 pytest.importorskip("rl_zoo3")
 
@@ -28,6 +33,27 @@ from agents.train import TrainArgs, resolved_config  # noqa: E402
 from agents.tune import best_block, block_yaml, rlzoo_block  # noqa: E402
 
 HYPERPARAMS = Path(__file__).resolve().parents[2] / "agents" / "hyperparams"
+
+ZOO_TIME_LIMIT = gymnasium.wrappers.TimeLimit
+
+
+def _use_time_limit(cls: type) -> None:
+    """Importing RL Zoo replaces gymnasium's ``TimeLimit`` for the whole process (its
+    ``gym_patches`` add ``info["TimeLimit.truncated"]``); the patch is kept to this module's
+    tests so that the rest of the suite sees gymnasium as it is."""
+    gymnasium.wrappers.TimeLimit = cls  # type: ignore[misc]
+    gym_wrappers_common.TimeLimit = cls  # type: ignore[misc]
+    gym_registration.TimeLimit = cls  # type: ignore[attr-defined]
+
+
+_use_time_limit(PLAIN_TIME_LIMIT)
+
+
+@pytest.fixture(autouse=True)
+def _rl_zoo_patches():
+    _use_time_limit(ZOO_TIME_LIMIT)
+    yield
+    _use_time_limit(PLAIN_TIME_LIMIT)
 
 
 def _block(algo: str) -> dict:

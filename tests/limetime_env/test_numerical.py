@@ -56,17 +56,30 @@ class Ref:
     resistance: float
 
 
-def applied_force(veh: Vehicle, u: float, v: float) -> tuple[float, float]:
-    """(applied, electric) force [N] at speed v >= 0, written from the vehicle's limits."""
+def applied_force(veh: Vehicle, u: float, v: float, at: float | None = None) -> tuple[float, float]:
+    """(applied, electric) force [N] at speed v >= 0, written from the vehicle's limits.
+
+    ``at``: take each ``min`` branch that is active at speed ``at`` and evaluate it at ``v``
+    (the analytic continuation of one force law across its kink, so that the integrator's step
+    that ends on a kink event sees a smooth right-hand side)."""
+    at = v if at is None else at
     if u >= 0.0:
         p = veh.max_traction_power
-        f = u if (p is None or v <= 0.0) else min(u, p / v)
+        power = p is not None and at > 0.0 and p / at < u
+        f = p / v if power else u
         return f, f
     b = -u
     p = veh.max_regen_power
-    e_lim = veh.max_regen_force if (p is None or v <= 0.0) else min(veh.max_regen_force, p / v)
-    electric = min(b, e_lim)
-    friction = min(b - electric, veh.max_friction_brake_force)
+    power = p is not None and at > 0.0 and p / at < veh.max_regen_force
+    e_lim_at = p / at if power else veh.max_regen_force
+    e_lim = p / v if power else veh.max_regen_force
+    electric = e_lim if e_lim_at < b else b
+    electric_at = min(b, e_lim_at)
+    friction = (
+        veh.max_friction_brake_force
+        if b - electric_at > veh.max_friction_brake_force
+        else b - electric
+    )
     return -(electric + friction), -electric
 
 
@@ -100,13 +113,22 @@ def reference(
     m_rho, c1 = veh.inertial_mass, veh.r1
     cuts = cut_speeds(veh, u, emap)
 
+    law_at: list[float | None] = [None]  # speed inside the current piece: its force law
+
     def net(v: float) -> float:  # smooth continuation below 0 (the stop event needs it)
-        return applied_force(veh, u, max(v, 0.0))[0] - c0 - c1 * v - c2 * v * v
+        return applied_force(veh, u, max(v, 1e-300), law_at[0])[0] - c0 - c1 * v - c2 * v * v
 
     def rhs(t: float, y: np.ndarray) -> list[float]:
         v = y[1]
-        f, fe = applied_force(veh, u, max(v, 0.0))
+        f, fe = applied_force(veh, u, max(v, 1e-300), law_at[0])
         return [v, net(v) / m_rho, f * v, fe * v, (c0 + c1 * v + c2 * v * v) * v]
+
+    def piece_law(v: float) -> float:
+        """A speed strictly inside the piece the motion from ``v`` enters."""
+        down = applied_force(veh, u, v)[0] - c0 - c1 * v - c2 * v * v < 0.0
+        ahead = [c for c in cuts if (c < v if down else c > v) and abs(c - v) > 1e-12 * c]
+        edge = (max(ahead) if ahead else 0.0) if down else (min(ahead) if ahead else 2.0 * v)
+        return 0.5 * (v + edge)
 
     v0 = math.sqrt(2.0 * E0)
     if v0 == 0.0 and net(0.0) <= 0.0:
@@ -114,6 +136,7 @@ def reference(
     y = np.array([0.0, v0, 0.0, 0.0, 0.0])
     t = battery = 0.0
     while True:
+        law_at[0] = piece_law(y[1]) if y[1] > 0.0 else None
         events = [lambda t, y: y[0] - length, lambda t, y: y[1]]
         events += [lambda t, y, c=c: y[1] - c for c in cuts if abs(c - y[1]) > 1e-12 * c]
         for k, ev in enumerate(events):
@@ -127,6 +150,9 @@ def reference(
         assert hit, "reference: no event within 1e6 s"
         k = min(hit, key=lambda k: sol.t_events[k][0])
         t_new, y_new = sol.t_events[k][0], sol.y_events[k][0]
+        if k == 1:  # the last stretch to rest by quadrature in v (event location near v = 0
+            # is only good to ~1e-7 in time): dt = ∫ dv/|a|, ds = ∫ v dv/|a|, work = ∫ F v dt
+            return stop_by_quadrature(veh, u, net, m_rho, (c0, c1, c2), y, t, battery, emap)
         v_mid = 0.5 * (y[1] + max(y_new[1], 0.0))
         electric = y_new[3] - y[3]
         if electric != 0.0:
@@ -139,8 +165,40 @@ def reference(
         t, y = t_new, y_new
         if k == 0:
             return Ref(0.5 * y[1] ** 2, t, length, False, y[2], battery, y[4])
-        if k == 1:
-            return Ref(0.0, t, y[0], True, y[2], battery, y[4])
+
+
+def stop_by_quadrature(
+    veh: Vehicle,
+    u: float,
+    net: object,
+    m_rho: float,
+    c: tuple[float, float, float],
+    y: np.ndarray,
+    t: float,
+    battery: float,
+    emap: EfficiencyMap | None,
+) -> Ref:
+    """The stretch from speed ``y[1]`` to rest (one force law: the pieces are cut at every
+    kink), integrated over speed, where the integrands stay finite as v → 0."""
+    c0, c1, c2 = c
+    v_s = float(y[1])
+
+    def per_v(g):  # ∫ g(v) dt = ∫ g(v) dv / |a(v)|
+        return quad(lambda v: g(v) * m_rho / -net(v), 0.0, v_s, epsabs=0.0, epsrel=1e-13)[0]
+
+    dt = per_v(lambda v: 1.0)
+    ds = per_v(lambda v: v)
+    wheel = per_v(lambda v: applied_force(veh, u, v)[0] * v)
+    electric = per_v(lambda v: applied_force(veh, u, v)[1] * v)
+    resist = per_v(lambda v: (c0 + c1 * v + c2 * v * v) * v)
+    if electric != 0.0:
+        f_e = applied_force(veh, u, 0.5 * v_s)[1]
+        if emap is not None:
+            eff = emap.lookup(f_e * veh.torque_per_force, 0.5 * v_s * veh.rpm_per_speed)
+        else:
+            eff = veh.regen_efficiency if u < 0 else veh.traction_efficiency
+        battery += electric * eff if u < 0 else electric / eff
+    return Ref(0.0, t + dt, y[0] + ds, True, y[2] + wheel, battery, y[4] + resist)
 
 
 def one_interval(
