@@ -23,8 +23,10 @@ energy, trip time), with the single env's values (``None`` where it gives ``None
 arrays in Gymnasium's vector layout, is :attr:`NativeVecEnv.vector_info`.
 
 Coverage. The native env covers what :class:`LiMETIMEVectorEnv` covers (its docstring: one
-fixed route, closed-form vehicles such as ``thesis``, with or without a map, the reward
-weights, lookahead and interval-length arguments). :func:`check_native` refuses anything else
+fixed route or a route per environment drawn at every reset — ``--route random``'s sampler, as
+each ``DummyVecEnv`` environment draws it for the same seed — closed-form vehicles such as
+``thesis``, with or without a map, the reward weights, lookahead and interval-length
+arguments). :func:`check_native` refuses anything else
 with one line naming what is not covered, as do the per-environment wrappers of the
 hyperparameters ``incremental_action``, ``time_pressure`` and ``route_preview``; nothing falls
 back to ``DummyVecEnv`` silently.
@@ -77,8 +79,10 @@ EPISODE_INFO_KEYS = ("arrived", "stalled", "arrival_time", "lateness", "battery_
 """Step-info keys copied into an environment's info dict when its episode ends."""
 
 NATIVE_COVERAGE = (
-    "one fixed route (a preset, ttobench:<id> or a route file) and vehicles with the closed "
-    "form (no Davis r1, no power limit: 'thesis'), with or without a map"
+    "one fixed route (a preset, ttobench:<id> or a route file) or a route per environment "
+    "drawn at every reset (--route random, a RoutePool), routes without stops or timing "
+    "points, and vehicles with the closed form (no Davis r1, no power limit: 'thesis'), with "
+    "or without a map"
 )
 """What :class:`~limetime_env.envs.vector.LiMETIMEVectorEnv` covers, for the refusal of
 :func:`check_native` (keep in step with its docstring)."""

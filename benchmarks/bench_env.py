@@ -83,6 +83,12 @@ the speed of the code, little disturbed by other processes on the machine."""
 VECTOR_WINDOWS = 8
 """Timed windows per round."""
 
+POOL_SIZE = 256
+"""Random routes in the pool of the ``random routes`` row (drawn once by the sampler)."""
+
+SAMPLER_WINDOW = 10
+"""Vector steps per timed window of the ``drawn at every reset`` row (one window per round)."""
+
 
 def driving_profiles(k: int, n: int, u_max: float, rng: np.random.Generator) -> np.ndarray:
     """K random trips of N intervals [N]: 4 intervals of 60–100 % traction, cruising at
@@ -101,6 +107,14 @@ def vector_env_rows(rounds: int, baseline: float) -> bool:
       "vector_entry_point")``, actions uniform in [−0.2, 1] (pre-drawn), autoreset included;
       interval-steps/s (trains × steps per second) in the best of ``rounds ×``
       :data:`VECTOR_WINDOWS` windows, target :data:`VECTOR_TARGET`.
+    * ``vector N=1024, random routes``: the same on a route per train, a
+      :class:`~limetime_env.envs.sampler.RoutePool` of :data:`POOL_SIZE` routes drawn once by
+      ``RandomRouteSampler()`` (3–20 km, 500 m intervals), every autoreset drawing a pool
+      route; target :data:`VECTOR_TARGET`.
+    * ``vector N=1024, sampler every reset``: the sampler itself as the route, a new random
+      route (and its minimum running time) at every autoreset, as the single env draws them;
+      one window of :data:`SAMPLER_WINDOW` steps per round (no target: the draws, about 1 ms
+      each plus the route's preparation, set the pace).
     * ``simulate_batch K=1024`` and ``simulate (scalar)``: exact replay of random force
       profiles (:func:`driving_profiles`) on the same route and map, intervals per second —
       the batched simulator against 64 calls of the scalar one (no target).
@@ -111,6 +125,7 @@ def vector_env_rows(rounds: int, baseline: float) -> bool:
     """
     from limetime_env import EfficiencyMap, Route, Vehicle, simulate
     from limetime_env.batch import simulate_batch
+    from limetime_env.envs.sampler import RandomRouteSampler, RoutePool
 
     n = VECTOR_NUM_ENVS
     rng = np.random.default_rng(1)
@@ -126,19 +141,33 @@ def vector_env_rows(rounds: int, baseline: float) -> bool:
     vehicle = Vehicle.preset("thesis")
     emap = EfficiencyMap.preset("thesis-table9")
     forces = driving_profiles(n, route.n, vehicle.u_max, rng)
-    best = {"vector": 0.0, "batch": 0.0, "scalar": 0.0}
-    episodes = steps = 0
-    envs.reset(seed=0)
-    for a in actions:  # warm up; the trains' episodes drift apart through the autoresets
-        envs.step(a)
+    sampler = RandomRouteSampler()
+    kwargs: dict[str, Any] = {
+        "vectorization_mode": "vector_entry_point",
+        "efficiency_map": "thesis-table9",
+    }
+    pool = RoutePool.draw(sampler, POOL_SIZE, seed=0, vehicle=vehicle)
+    pooled = gym.make_vec("LiMETIME-v0", num_envs=n, route=pool, **kwargs)
+    drawn = gym.make_vec("LiMETIME-v0", num_envs=n, route=sampler, **kwargs)
+    best = {"vector": 0.0, "pool": 0.0, "sampler": 0.0, "batch": 0.0, "scalar": 0.0}
+    episodes = dict.fromkeys(("vector", "pool", "sampler"), 0)
+    steps = dict.fromkeys(episodes, 0)
+    vectors = {"vector": envs, "pool": pooled, "sampler": drawn}
+    for env in vectors.values():
+        env.reset(seed=0)
+        for a in actions[:SAMPLER_WINDOW] if env is drawn else actions:  # warm up; episodes
+            env.step(a)  # drift apart through the autoresets
     for _ in range(rounds):
-        for _ in range(VECTOR_WINDOWS):
-            start = time.perf_counter()
-            for a in actions:
-                _, _, terminated, truncated, _ = envs.step(a)
-                episodes += int(terminated.sum() + truncated.sum())
-            best["vector"] = max(best["vector"], actions.size / (time.perf_counter() - start))
-            steps += actions.size
+        for name, env in vectors.items():
+            windows = 1 if name == "sampler" else VECTOR_WINDOWS
+            window = actions[:SAMPLER_WINDOW] if name == "sampler" else actions
+            for _ in range(windows):
+                start = time.perf_counter()
+                for a in window:
+                    _, _, terminated, truncated, _ = env.step(a)
+                    episodes[name] += int(terminated.sum() + truncated.sum())
+                best[name] = max(best[name], window.size / (time.perf_counter() - start))
+                steps[name] += window.size
         start = time.perf_counter()
         simulate_batch(forces, route, vehicle, emap)
         best["batch"] = max(best["batch"], forces.size / (time.perf_counter() - start))
@@ -146,12 +175,18 @@ def vector_env_rows(rounds: int, baseline: float) -> bool:
         for profile in forces[:64]:
             simulate(profile, route, vehicle, emap)
         best["scalar"] = max(best["scalar"], 64 * route.n / (time.perf_counter() - start))
-    envs.close()
-    passed = best["vector"] >= VECTOR_TARGET
-    verdict = "PASS" if passed else "FAIL"
-    length = steps / max(episodes, 1)
+    for env in vectors.values():
+        env.close()
+    passed = best["vector"] >= VECTOR_TARGET and best["pool"] >= VECTOR_TARGET
+    length = {k: f"{steps[k] / max(episodes[k], 1):.1f}" for k in steps}
+
+    def verdict(rate: float) -> str:
+        return "PASS" if rate >= VECTOR_TARGET else "FAIL"
+
     rows = (
-        (f"LiMETIME-v0 vector N={n}", best["vector"], f"{length:.1f}", verdict),
+        (f"LiMETIME-v0 vector N={n}", best["vector"], length["vector"], verdict(best["vector"])),
+        (f"vector N={n}, random routes", best["pool"], length["pool"], verdict(best["pool"])),
+        (f"vector N={n}, sampler every reset", best["sampler"], length["sampler"], ""),
         (f"simulate_batch K={n}", best["batch"], "", ""),
         ("simulate (scalar)", best["scalar"], "", ""),
     )
@@ -159,9 +194,10 @@ def vector_env_rows(rounds: int, baseline: float) -> bool:
     for name, rate, ep, mark in rows:
         print(f"{name:<34} {rate:>10,.0f} {ep:>10} {rate / baseline:>10.2f}  {mark}")
     print(
-        f"vector row: interval-steps/s over {n} trains, best of {rounds * VECTOR_WINDOWS} "
-        f"windows of {VECTOR_WINDOW} steps, target >= {VECTOR_TARGET:,}/s; simulate rows: "
-        f"intervals/s, best of {rounds}"
+        f"vector rows: interval-steps/s over {n} trains, best of {rounds * VECTOR_WINDOWS} "
+        f"windows of {VECTOR_WINDOW} steps (sampler row: {rounds} of {SAMPLER_WINDOW}), target "
+        f">= {VECTOR_TARGET:,}/s; random routes: a pool of {POOL_SIZE} drawn by "
+        f"RandomRouteSampler(); simulate rows: intervals/s, best of {rounds}"
     )
     return passed
 

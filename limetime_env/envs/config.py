@@ -65,6 +65,17 @@ def count(name: str, value: Any, minimum: int) -> int:
     return int(value)
 
 
+def flag(name: str, value: Any) -> bool:
+    """A boolean argument (``True``/``False``, numpy bools included).
+
+    Raises:
+        ValueError: Naming the argument and the value.
+    """
+    if not isinstance(value, bool | np.bool_):
+        raise ValueError(f"{name} must be True or False, got {value!r}")
+    return bool(value)
+
+
 def interval_length(value: Any) -> float | None:
     """``max_interval_length``: a length > 0 m, or ``None`` (the route's segments).
 

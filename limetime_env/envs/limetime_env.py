@@ -15,25 +15,31 @@ from limetime_env.efficiency_map import EfficiencyMap
 from limetime_env.envs import config, observation, rendering, rules
 from limetime_env.envs.config import RESET_OPTIONS
 from limetime_env.envs.course import Course, RouteLike, prepare_course
-from limetime_env.envs.observation import write_dynamic, write_position
+from limetime_env.envs.observation import write_dynamic, write_journey, write_position
 from limetime_env.envs.rules import (
     INTERVENTION_KINDS,
     SPEED_TOL,
     ForceEnvelope,
     action_to_force,
     costs,
+    departure,
     efficiency,
     protect,
+    stop_outcome,
     terminate,
     weigh,
+    window_cost,
 )
 from limetime_env.envs.sampler import RandomRouteSampler
-from limetime_env.route import Route
+from limetime_env.route import Route, resolve_route
 from limetime_env.vehicle import Vehicle
 
 __all__ = ["COURSE_CACHE_SIZE", "RESET_OPTIONS", "LiMETIMEEnv"]
 
 _INF = math.inf
+N_JOURNEY_DISTANCE = len(observation.JOURNEY_FEATURES)
+"""How far from the end of an observation the journey block (its first entry: the next
+point's distance) starts."""
 
 COURSE_CACHE_SIZE = 16
 """Routes given through ``reset(options={"route": ...})`` whose precomputed data is kept."""
@@ -41,7 +47,7 @@ COURSE_CACHE_SIZE = 16
 
 class LiMETIMEEnv(gym.Env[np.ndarray, np.ndarray]):
     """Drive an electric train over a route, segment by segment, on as little battery energy as
-    possible while keeping the deadline, the speed limits and the final stop.
+    possible while keeping the deadline, the speed limits, the stops and the final stop.
 
     ## Description
 
@@ -84,6 +90,24 @@ class LiMETIMEEnv(gym.Env[np.ndarray, np.ndarray]):
     least the minimum running time ≥ L / v_max. ⁵ For the last interval the stop speed v_end.
     Gradients beyond ±40 ‰ saturate. Entry names: :attr:`observation_names`.
 
+    With ``journey_observation`` (default: on for a fixed route with stops or timing points)
+    five entries follow, ``Box(…, (17 + 2k,))``, about the next stop or timing point ``p``
+    ahead of node ``i`` (a stop counts with its arrival window):
+
+    | Num          | Observation          | Formula                          | Unit | Min | Max |
+    |--------------|----------------------|----------------------------------|------|-----|-----|
+    | 12+2k        | next point distance  | (s_p − s) / L                    | m    | 0   | 1   |
+    | 13+2k        | next point is a stop | 1 stop, 0 timing point           | –    | 0   | 1   |
+    | 14+2k        | window opens         | (earliest_p − t) / T (clipped)   | s    | −1  | 1   |
+    | 15+2k        | window closes        | (latest_p − t) / T (clipped)     | s    | −1  | 1   |
+    | 16+2k        | minimum dwell        | min_dwell_p / T (0 for a point)  | s    | 0   | 1   |
+
+    An open bound is ``∓inf`` and clips to the most permissive value (−1 for the earliest, 1
+    for the latest). With no point ahead the padding is an open point at the end of the route:
+    ``(L − s)/L, 0, −1, 1, 0``. The layout does not depend on the route: a route without points
+    under ``journey_observation=True`` gets the padding everywhere; the thesis routes keep the
+    ``12 + 2k`` layout by default (the models trained on them still load).
+
     ## Action Space
 
     ``Box(-1, 1, (1,), float32)``: the force as a fraction of what is available at the speed
@@ -121,6 +145,30 @@ class LiMETIMEEnv(gym.Env[np.ndarray, np.ndarray]):
        stopping point counts as arriving.
     4. *Deadline.* The exact arrival time is ``info["arrival_time"]``; ``info["lateness"]`` is
        ``max(0, t_arrival − T)``.
+    5. *Stops* (``route.stops``; ``docs/real-lines.md``). A stop is not the end of an episode:
+       the train must come to rest at the stop's node, by the simulator's rule — it stalls at
+       most 1 cm (``STOP_POSITION_TOL``) before the node, or reaches it with
+       ``E ≤ 1 cm · |dE/ds|`` while decelerating. Then ``E = 0``, the clock jumps to the
+       departure ``Stop.departure_time(arrival) = max(arrival + min_dwell,
+       departure_earliest)`` (``info["dwell"]``, ``info["at_stop"]``) and the next step starts
+       from rest. A train that reaches the node faster has *missed* the stop: the episode
+       terminates as a failure (``info["missed_stop"]``). The protection (rule 1) treats
+       every stop as an end: the bound at the end of the interval into the stop is 0, and
+       before it the stop's braking curve — the highest speed from which full braking still
+       stops there (``rules.stop_caps``) — so no action passes a stop at speed (a missed stop
+       needs a start state beyond the curve, e.g. a ``reset`` option). Braking for a stop is
+       reported as ``"stop"``.
+    6. *Acceleration limits* (``vehicle.max_acceleration``/``max_deceleration``, kept unless
+       ``acceleration_limits=False``). Before rule 1 the requested force is clipped so that
+       the acceleration of the command at the interval's start,
+       ``(u − c0_i − c1 v0 − c2_i v0²)/(mρ)``, lies in ``[−D, A]`` (the quantity the
+       simulator reports and the exact expert bounds; at the start node it is the extreme
+       of the interval, :func:`~limetime_env.envs.rules.acceleration_force_range`), reported
+       as ``"acceleration_limit"``; the protection's full braking is then the strongest one
+       within ``D``.
+    7. *Train length* (``vehicle.length``, applied unless ``train_length=False``): the route
+       is driven with the limits of ``Route.for_train_length(length)`` — a limit holds until
+       the tail has left its section — as in the simulator and the expert.
 
     ## Reward
 
@@ -137,6 +185,8 @@ class LiMETIMEEnv(gym.Env[np.ndarray, np.ndarray]):
     | overspeed    | speed above the bound full braking could not prevent  | m/s    | 100 |
     | stall        | 1 + remaining distance in km, at a stall              | 1 + km | 100 |
     | overrun      | speed above v_end at the stopping point               | m/s    | 100 |
+    | window       | seconds outside a timing point's or a stop's windows  | s      | 10  |
+    | missed_stop  | 1 + remaining distance in km, at a missed stop        | 1 + km | 100 |
 
     (*) 0 at the first step unless ``options["previous_force"]`` is given. λ [m = J/N] is the
     vehicle's objective convention (SPEC §5: 500 m for the thesis vehicle, 0 — energy only —
@@ -156,7 +206,8 @@ class LiMETIMEEnv(gym.Env[np.ndarray, np.ndarray]):
     ``dt`` [s], ``interval_battery_energy``, ``interval_wheel_energy`` and the cumulative
     ``battery_energy``, ``wheel_energy`` [J], ``overspeed``, ``overrun`` [m/s], ``stalled``,
     ``arrived``, ``arrival_time`` [s] (``None`` before arrival), ``lateness`` [s], ``rewards``
-    and ``costs``.
+    and ``costs``. On a route with stops or timing points also ``at_stop`` (the index of the
+    stop the train came to rest at, else ``None``), ``dwell`` [s] and ``missed_stop``.
 
     ## Starting State
 
@@ -170,8 +221,10 @@ class LiMETIMEEnv(gym.Env[np.ndarray, np.ndarray]):
     ## Episode End
 
     *Termination*: the train reaches the end of the last interval (arrived, possibly overrun:
-    ``info["arrived"]``), or it stalls (``info["stalled"]``). *Truncation*: never by the
-    environment itself (an episode has at most N steps); a ``TimeLimit`` wrapper may add one.
+    ``info["arrived"]``), it stalls (``info["stalled"]``), or it passes a stop without
+    stopping (``info["missed_stop"]``). Resting at a stop does not end the episode.
+    *Truncation*: never by the environment itself (an episode has at most N steps); a
+    ``TimeLimit`` wrapper may add one.
 
     ## Arguments
 
@@ -190,6 +243,13 @@ class LiMETIMEEnv(gym.Env[np.ndarray, np.ndarray]):
       metres (default ``None``: the route's segments).
     * ``render_mode``: ``"rgb_array"`` (speed profile against the limits, 640 × 360) or
       ``"ansi"`` (text).
+    * ``journey_observation``: add the journey entries (Observation Space); default
+      ``None``: on for a fixed route with stops or timing points, off otherwise (a sampler,
+      the thesis routes). Fixed per environment: a route given at reset keeps the layout.
+    * ``acceleration_limits``: keep the vehicle's acceleration limits (rule 6; default
+      ``True``, no effect for a vehicle without them).
+    * ``train_length``: drive the limits for the vehicle's length (rule 7; default ``True``,
+      no effect for a vehicle without one).
 
     >>> import gymnasium as gym
     >>> import numpy as np
@@ -202,7 +262,10 @@ class LiMETIMEEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ## Version History
 
-    * v0: Initial version.
+    * v0: Initial version. Later, without a new version: stops, windows, acceleration
+      limits and train length (rules 5–7, the ``window`` and ``missed_stop`` terms and the
+      opt-in journey entries); routes without stops or windows and vehicles without limits
+      or length step exactly as before, with the same observation space.
     """
 
     metadata = {"render_modes": ["ansi", "rgb_array"], "render_fps": 4}
@@ -216,6 +279,10 @@ class LiMETIMEEnv(gym.Env[np.ndarray, np.ndarray]):
         lookahead: int = 5,
         max_interval_length: float | None = None,
         render_mode: str | None = None,
+        *,
+        journey_observation: bool | None = None,
+        acceleration_limits: bool = True,
+        train_length: bool = True,
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
@@ -228,21 +295,31 @@ class LiMETIMEEnv(gym.Env[np.ndarray, np.ndarray]):
         self.reward_weights = rules.reward_weights(reward_weights)
         self.lookahead = config.count("lookahead", lookahead, minimum=0)
         self.max_interval_length = config.interval_length(max_interval_length)
+        self.acceleration_limits = config.flag("acceleration_limits", acceleration_limits)
+        self.train_length = config.flag("train_length", train_length)
+        is_sampler = callable(route) and not isinstance(route, Route | str | Path)
+        if journey_observation is None:
+            journey_observation = not is_sampler and (
+                isinstance(route, Route | str | Path) and resolve_route(route).has_windows
+            )
+        self.journey_observation = config.flag("journey_observation", journey_observation)
         self._envelope = ForceEnvelope.of(self.vehicle)
         self._comfort_weight = self.vehicle.comfort_weight
         self._v_max = self.vehicle.max_speed
         self._weights = tuple(self.reward_weights[k] for k in rules.REWARD_TERMS)
-        low, high = observation.bounds(self.lookahead)
+        low, high = observation.bounds(self.lookahead, self.journey_observation)
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, (1,), dtype=np.float32)
-        self.observation_names = tuple(f.name for f in observation.features(self.lookahead))
+        self.observation_names = tuple(
+            f.name for f in observation.features(self.lookahead, self.journey_observation)
+        )
         self._sampler: Callable[..., Route] | None = None
         self._fixed: Course | None = None
         self._cache: dict[Any, Course] = {}
-        if callable(route) and not isinstance(route, Route | str | Path):
-            self._sampler = route
+        if is_sampler:
+            self._sampler = route  # type: ignore[assignment]
         else:
-            self._fixed = self._prepare(route)
+            self._fixed = self._prepare(route)  # type: ignore[arg-type]
         self._course: Course | None = self._fixed
         if self._fixed is not None:
             self._fixed_start = self._fixed.rows[0].copy()
@@ -255,6 +332,10 @@ class LiMETIMEEnv(gym.Env[np.ndarray, np.ndarray]):
                 self._fixed.trip_time,
                 self._envelope,
             )
+            if self._fixed.next_windows is not None:
+                write_journey(
+                    self._fixed_start, 0.0, self._fixed.trip_time, self._fixed.next_windows[0]
+                )
         self._renderer = rendering.Renderer()
         self._history: list[tuple[float, float]] | None = None  # (s, v) per node, to render
         self._done = True
@@ -290,6 +371,8 @@ class LiMETIMEEnv(gym.Env[np.ndarray, np.ndarray]):
             course, i0, v0, t0, u_prev = self._start(options)
             obs = course.rows[i0].copy()
             write_dynamic(obs, v0, t0, u_prev or 0.0, self._v_max, course.trip_time, self._envelope)
+            if course.next_windows is not None:
+                write_journey(obs, t0, course.trip_time, course.next_windows[i0])
         self._course = course
         self._i, self._v, self._E, self._t, self._u_prev = i0, v0, 0.5 * v0 * v0, t0, u_prev
         self._battery = self._wheel = 0.0
@@ -325,14 +408,27 @@ class LiMETIMEEnv(gym.Env[np.ndarray, np.ndarray]):
         u, code = protect(c, i, E0, u_req, v0, env)
         # Simulate: the exact step (the simulator's, the one source of truth for the dynamics).
         E1, dt, dist, stalled, wheel, battery, _, torque = c.stepper.step(i, E0, u)
-        terminated, stalled, arrived = terminate(c, i, stalled, dist)
         t1 = self._t + (dt if dt < _INF else 0.0)
+        # Journeys: rest and dwell at a stop, or a missed stop (rule 5); a point's windows.
+        window, at_stop, dwell, missed = 0.0, None, 0.0, False
+        point = c.has_point is not None and c.has_point[i]
+        if point and c.stop_at is not None and c.stop_at[i] >= 0:
+            rested, missed = stop_outcome(c, i, stalled, dist, E1, u, math.sqrt(2.0 * E1))
+            if rested and dt < _INF:
+                stalled, dist, E1 = False, c.lengths[i], 0.0
+                leave = departure(c, i, t1)
+                window = window_cost(c, i, t1, leave)
+                at_stop, dwell, t1 = c.stop_at[i], leave - t1, leave
+            point = False
+        terminated, stalled, arrived = terminate(c, i, stalled, dist, missed)
+        if point and not stalled:
+            window = window_cost(c, i, t1, t1)
         s1 = c.positions[i] + dist
         v1 = math.sqrt(2.0 * E1)
         # Costs and reward.
         cost = costs(
             c, i, u, u_req, code, u_prev, self._comfort_weight, battery, dist, E1, v1, t1, s1,
-            stalled, terminated,
+            stalled, terminated, window, missed,
         )  # fmt: skip
         rewards, reward = weigh(cost, self._weights)
         # The new state.
@@ -344,12 +440,22 @@ class LiMETIMEEnv(gym.Env[np.ndarray, np.ndarray]):
             self._history.append((s1, v1))
         if terminated:
             self._done = True
-            self._status = "stalled" if stalled else ("overrun" if cost["overrun"] else "arrived")
+            self._status = (
+                "stalled"
+                if stalled
+                else "missed_stop"
+                if missed
+                else ("overrun" if cost["overrun"] else "arrived")
+            )
         # Observe.
         obs = c.rows[i1].copy()
         write_dynamic(obs, v1, t1, u, self._v_max, c.trip_time, env)
+        if c.next_windows is not None:
+            write_journey(obs, t1, c.trip_time, c.next_windows[i1])
         if stalled:
             write_position(obs, s1, c.length)
+            if c.journey:
+                obs[-N_JOURNEY_DISTANCE] = (c.next_positions[i1] - s1) / c.length
         # Info.
         k_rpm = c.rpm_per_speed
         info = {
@@ -379,6 +485,8 @@ class LiMETIMEEnv(gym.Env[np.ndarray, np.ndarray]):
             "rewards": rewards,
             "costs": cost,
         }
+        if c.has_point is not None:
+            info["at_stop"], info["dwell"], info["missed_stop"] = at_stop, dwell, missed
         return obs, reward, terminated, False, info
 
     def render(self) -> str | np.ndarray | None:
@@ -472,6 +580,9 @@ class LiMETIMEEnv(gym.Env[np.ndarray, np.ndarray]):
             self.lookahead,
             self.max_interval_length,
             t_min,
+            train_length=self.train_length,
+            acceleration_limits=self.acceleration_limits,
+            journey=self.journey_observation,
         )
 
     def _option_course(self, route: Any) -> Course:

@@ -23,7 +23,11 @@ Why every entry stays in its bounds, for every reachable state:
 * schedule speed: ``T ≥`` minimum running time ``≥ L / v_max`` (checked for every route);
 * speed limits: ``0 < V_i = min(segment limit, v_max) ≤ v_max``; ``0 ≤ v_end ≤ v_max``
   (checked);
-* gradients and route length: clipped (beyond ±40 ‰, beyond 100 km).
+* gradients and route length: clipped (beyond ±40 ‰, beyond 100 km);
+* journey entries (:data:`JOURNEY_FEATURES`, with ``journey=True``): the next point lies
+  ahead of the node and on the route, so its distance is in ``[0, 1]``; the window times are
+  clipped at ``±1`` (more than a deadline away; an open bound is ``∓inf`` and clips to the
+  most permissive value); the dwell is clipped at 1.
 
 The remaining clips (the static table, the force fraction) only guard against rounding.
 """
@@ -117,8 +121,45 @@ FIXED_FEATURES = (
 assert len(FIXED_FEATURES) == N_FIXED
 
 
-def features(lookahead: int) -> tuple[Feature, ...]:
-    """All entries for a lookahead of ``lookahead`` intervals, in order."""
+JOURNEY_FEATURES = (
+    Feature(
+        "next_point_distance",
+        "(s_p − s) / L, s_p the next stop or timing point ahead",
+        "m",
+        0.0,
+        1.0,
+        "none ahead: the end, (L − s) / L",
+    ),
+    Feature("next_point_is_stop", "1 for a stop, 0 for a timing point", "–", 0.0, 1.0),
+    Feature(
+        "next_point_earliest",
+        "(earliest − t) / T (a stop's arrival window)",
+        "s",
+        -1.0,
+        1.0,
+        "clipped at ±1; −1 when open (or none ahead)",
+    ),
+    Feature(
+        "next_point_latest",
+        "(latest − t) / T (a stop's arrival window)",
+        "s",
+        -1.0,
+        1.0,
+        "clipped at ±1; 1 when open (or none ahead)",
+    ),
+    Feature(
+        "next_point_dwell", "min_dwell / T (0 for a timing point)", "s", 0.0, 1.0, "clipped at 1"
+    ),
+)
+"""The journey entries, after the lookahead block (``journey=True``)."""
+
+EARLIEST, LATEST = 2, 3
+"""Offsets of the two dynamic journey entries in :data:`JOURNEY_FEATURES`."""
+
+
+def features(lookahead: int, journey: bool = False) -> tuple[Feature, ...]:
+    """All entries for a lookahead of ``lookahead`` intervals (and the journey entries when
+    ``journey``), in order."""
     limits = tuple(
         Feature(
             f"speed_limit_ahead_{j}",
@@ -134,12 +175,12 @@ def features(lookahead: int) -> tuple[Feature, ...]:
         Feature(f"gradient_ahead_{j}", f"g_(i+{j}) / 0.04", "–", -1.0, 1.0, "0 past the end")
         for j in range(1, lookahead + 1)
     )
-    return FIXED_FEATURES + limits + grads
+    return FIXED_FEATURES + limits + grads + (JOURNEY_FEATURES if journey else ())
 
 
-def bounds(lookahead: int) -> tuple[np.ndarray, np.ndarray]:
+def bounds(lookahead: int, journey: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """``(low, high)`` float32 arrays of the observation space."""
-    feats = features(lookahead)
+    feats = features(lookahead, journey)
     low = np.array([f.low for f in feats], dtype=np.float32)
     high = np.array([f.high for f in feats], dtype=np.float32)
     return low, high
@@ -192,6 +233,44 @@ def static_table(
         table[:, N_FIXED + k + j - 1] = grad[rows + j]
     low, high = bounds(k)
     return np.clip(table, low, high).astype(np.float32)
+
+
+def with_journey(
+    table: np.ndarray,
+    positions: np.ndarray,
+    next_positions: tuple[float, ...],
+    next_flags: tuple[tuple[float, float], ...],
+) -> np.ndarray:
+    """``table`` with the static journey entries appended (distance to the next point, stop
+    flag, dwell; the two window entries are left 0 for :func:`write_journey`).
+
+    Args:
+        table: The static table of :func:`static_table`, ``(N + 1, dim)``.
+        positions: Node positions [m], ``(N + 1,)``.
+        next_positions: Per node, the position [m] of the next point ahead (the end if none).
+        next_flags: Per node, ``(is stop, min_dwell / T)`` of that point.
+    """
+    total = float(positions[-1])
+    extra = np.zeros((table.shape[0], len(JOURNEY_FEATURES)))
+    extra[:, 0] = (np.asarray(next_positions) - np.asarray(positions)) / total
+    flags = np.asarray(next_flags, dtype=float).reshape(-1, 2)
+    extra[:, 1] = flags[:, 0]
+    extra[:, 4] = flags[:, 1]
+    low = np.array([f.low for f in JOURNEY_FEATURES])
+    high = np.array([f.high for f in JOURNEY_FEATURES])
+    extra = np.clip(extra, low, high)
+    return np.concatenate([table, extra], axis=1).astype(np.float32)
+
+
+def write_journey(obs: np.ndarray, t: float, trip_time: float, window: tuple[float, float]) -> None:
+    """Write the next point's window ``(earliest, latest)`` [s] relative to the time ``t`` [s]
+    into the journey entries of one observation (in place): ``(earliest − t)/T`` and
+    ``(latest − t)/T``, clipped at ±1 (an open bound, ``∓inf``, becomes ∓1)."""
+    base = len(obs) - len(JOURNEY_FEATURES)
+    earliest = (window[0] - t) / trip_time
+    latest = (window[1] - t) / trip_time
+    obs[base + EARLIEST] = -1.0 if earliest < -1.0 else (1.0 if earliest > 1.0 else earliest)
+    obs[base + LATEST] = -1.0 if latest < -1.0 else (1.0 if latest > 1.0 else latest)
 
 
 def write_dynamic(

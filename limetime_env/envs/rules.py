@@ -2,7 +2,9 @@
 
 Everything the environment decides around the exact interval step is here, one small pure
 function per rule: the force envelope, action ↔ force (:func:`action_to_force`), the
-train-protection rule (:func:`protect`: speed limit and final stop), the end of an episode
+acceleration limits (:func:`acceleration_force_range`), the train-protection rule
+(:func:`protect`: speed limit, intermediate and final stops), the stops of a journey
+(:func:`stop_outcome`, :func:`departure`, :func:`window_cost`), the end of an episode
 (:func:`terminate`), the cost terms (:func:`costs`) and their weighting into the reward
 (:func:`weigh`), and the info keys a step reports.
 :class:`~limetime_env.envs.limetime_env.LiMETIMEEnv` and
@@ -35,7 +37,7 @@ from limetime_env.constants import COMFORT_LAMBDA as COMFORT_LAMBDA
 from limetime_env.constants import MJ as _MJ
 from limetime_env.dynamics import E_TOL
 from limetime_env.physics import end_energy, eta, force_to, phi
-from limetime_env.simulator import OVERSPEED_TOL, force_root
+from limetime_env.simulator import OVERSPEED_TOL, STOP_POSITION_TOL, force_root
 from limetime_env.vehicle import Vehicle
 
 if TYPE_CHECKING:
@@ -47,9 +49,11 @@ _ARRAY = np.ndarray
 SPEED_TOL = OVERSPEED_TOL
 """Speeds up to this much [m/s] above a bound are rounding (the simulator's overspeed rule)."""
 
-STOP_SHORT_TOL = 0.01
-"""A train that comes to a halt at most this far [m] before the final stopping point has
-arrived (numerical noise of a replayed plan, far below a platform's stopping accuracy)."""
+STOP_SHORT_TOL = STOP_POSITION_TOL
+"""A train that comes to a halt at most this far [m] before a stopping point (the final one or
+an intermediate stop) is at rest there: the simulator's
+:data:`~limetime_env.simulator.STOP_POSITION_TOL` (1 cm, numerical noise of a replayed plan,
+far below a platform's stopping accuracy)."""
 
 MJ = _MJ
 """One MJ in J (reward unit; :data:`limetime_env.constants.MJ`)."""
@@ -60,10 +64,14 @@ NONE = ""
 LIMIT = "speed_limit"
 """Traction reduced (or braking added) just enough to meet the speed bound at the interval end."""
 STOP = "stop"
-"""Braking added just enough to reach ``v_end`` exactly at the final stopping point."""
+"""Braking added just enough to reach ``v_end`` exactly at the final stopping point, to stop
+exactly at an intermediate stop, or to keep the braking curve of the next stop."""
 FULL_BRAKE = "full_brake"
 """Full braking applied: it cannot keep the bound (overspeed or overrun is reported), or the
 interval was entered above its speed limit."""
+ACCELERATION = "acceleration_limit"
+"""The force clipped so that the acceleration at the interval's start stays within the
+vehicle's ``max_acceleration`` / ``max_deceleration`` (:func:`acceleration_force_range`)."""
 
 REWARD_TERMS = (
     "energy",
@@ -73,6 +81,8 @@ REWARD_TERMS = (
     "overspeed",
     "stall",
     "overrun",
+    "window",
+    "missed_stop",
 )
 """Names of the reward terms, in ``info["rewards"]`` order."""
 
@@ -84,6 +94,8 @@ DEFAULT_REWARD_WEIGHTS: Mapping[str, float] = {
     "overspeed": 100.0,
     "stall": 100.0,
     "overrun": 100.0,
+    "window": 10.0,
+    "missed_stop": 100.0,
 }
 """Default weights ``w_k`` (reward ``= −Σ_k w_k c_k``, each cost ``c_k`` in its unit):
 
@@ -95,7 +107,12 @@ DEFAULT_REWARD_WEIGHTS: Mapping[str, float] = {
 * intervention [–]: 0.1 — work ``|Δu| Δs`` [MJ] of the force the protection system changed,
 * overspeed [MJ/(m/s)]: 100 — speed above a bound that full braking could not prevent,
 * stall [MJ]: 100 per (1 + remaining km) — a stall ends the trip as a failure,
-* overrun [MJ/(m/s)]: 100 — speed above ``v_end`` at the final stopping point.
+* overrun [MJ/(m/s)]: 100 — speed above ``v_end`` at the final stopping point,
+* window [MJ/s]: 10 — seconds outside a timing point's passing window or a stop's arrival and
+  departure windows (as the lateness: being outside never pays; the exact expert's soft
+  windows price a second alike),
+* missed_stop [MJ]: 100 per (1 + remaining km) — passing a stop without stopping ends the trip
+  as a failure, like a stall.
 
 With these weights an episode that replays a feasible plan (no penalty) returns minus the
 plan's objective ``(battery energy + λ Σ|Δu|)`` in MJ.
@@ -245,22 +262,23 @@ def force_fraction(u: Any, envelope: ForceEnvelope) -> Any:
 
 
 # ---------------------------------------------------------------------------- protection
-KEEP, SPEED_LIMIT, FINAL_STOP, FULL_BRAKING = 0, 1, 2, 3
+KEEP, SPEED_LIMIT, FINAL_STOP, FULL_BRAKING, ACCELERATION_LIMIT = 0, 1, 2, 3, 4
 """Intervention codes returned by :func:`protect` (ints, or int arrays for many trains)."""
 
-INTERVENTION_KINDS = (NONE, LIMIT, STOP, FULL_BRAKE)
+INTERVENTION_KINDS = (NONE, LIMIT, STOP, FULL_BRAKE, ACCELERATION)
 """``info["intervention_kind"]`` by intervention code."""
 
 
 def end_bounds(
-    limits: tuple[float, ...], v_end: float
+    limits: tuple[float, ...], v_end: float, caps: Sequence[float] | None = None
 ) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """Target and trigger energies [J/kg] at the end of each interval.
 
-    The bound at the end of interval ``i`` is the speed ``V̄_i = min(V_i, V_{i+1})`` (the train
-    enters the next segment at or below its limit) and ``V̄_{N−1} = v_end`` (the final stop),
-    with ``V_i = min(segment limit, v_max)``. The protection intervenes when the end energy
-    exceeds the *trigger* ``max(Ē + E_TOL, (V̄ + SPEED_TOL)²/2)`` and then aims at the
+    The bound at the end of interval ``i`` is the speed ``V̄_i = min(V_i, V_{i+1}, cap_i)``
+    (the train enters the next segment at or below its limit) and ``V̄_{N−1} = v_end`` (the
+    final stop), with ``V_i = min(segment limit, v_max)`` and ``cap_i`` the stops' braking
+    curve (:func:`stop_caps`; none without stops). The protection intervenes when the end
+    energy exceeds the *trigger* ``max(Ē + E_TOL, (V̄ + SPEED_TOL)²/2)`` and then aims at the
     *target* ``Ē = V̄²/2``.
 
     Returns:
@@ -268,11 +286,119 @@ def end_bounds(
     """
     n = len(limits)
     speeds = [min(limits[i], limits[i + 1]) for i in range(n - 1)] + [v_end]
+    if caps is not None:
+        speeds = [s if s <= c else c for s, c in zip(speeds, caps, strict=True)]
     targets = tuple(0.5 * s * s for s in speeds)
     triggers = tuple(
         max(e + E_TOL, 0.5 * (s + SPEED_TOL) ** 2) for e, s in zip(targets, speeds, strict=True)
     )
     return targets, triggers
+
+
+def acceleration_force_range(
+    course: Course, i: Any, v0: Any, envelope: ForceEnvelope
+) -> tuple[Any, Any]:
+    """The forces [N] that keep the acceleration at the start of interval ``i`` within the
+    vehicle's limits: ``(u_lo, u_hi)`` (floats, or arrays for arrays).
+
+    The quantity bounded is the one the simulator reports and the exact expert constrains,
+    the acceleration of the command along the track,
+    ``a(u, v) = (u − c0_i − c1 v − c2_i v²)/(mρ)`` (``c0_i`` with the grade), here at the
+    interval's start speed ``v0``: ``u_lo = R0 − D mρ``, ``u_hi = R0 + A mρ`` with
+    ``R0 = c0_i + c1 v0 + c2_i v0²``, ``A``/``D`` the vehicle's ``max_acceleration`` /
+    ``max_deceleration`` (a missing one is ``inf``), each clamped into the envelope
+    ``[−braking(v0), traction(v0)]`` (where the limit cannot be kept at all — full braking
+    still accelerates faster than ``A`` downhill, full traction decelerates more than ``D``
+    uphill — the envelope's end that comes closest).
+
+    Why the start node: ``R`` grows with ``v``, so while the train speeds up its acceleration
+    falls along the interval and while it slows down its deceleration falls: the start is the
+    extreme of the interval. The applied force is never stronger than the command (traction
+    ``min(u, P/v)``; braking up to the command, weaker where power-limited regeneration and
+    friction cannot give it), which only lowers both. The one case the start does not cover is
+    braking while the speed still rises (a steep downhill) with power-limited regeneration,
+    where the applied braking weakens as the speed grows; the simulator flags such a
+    violation (``Trajectory.acceleration_violations``).
+    """
+    A, D = course.acceleration_limits  # type: ignore[misc]
+    m_rho = course.m_rho
+    if type(v0) is _ARRAY:
+        a = course.arrays
+        resistance = a.c0[i] + course.c1 * v0 + a.c2[i] * v0 * v0
+        top = envelope.traction(v0)
+        bottom = -envelope.braking(v0)
+        hi = np.minimum(np.maximum(resistance + A * m_rho, bottom), top)
+        lo = np.minimum(np.maximum(resistance - D * m_rho, bottom), top)
+        return lo, hi
+    resistance = course.c0[i] + course.c1 * v0 + course.c2[i] * v0 * v0
+    top = envelope.traction(v0)
+    bottom = -envelope.braking(v0)
+    hi = resistance + A * m_rho
+    lo = resistance - D * m_rho
+    hi = bottom if hi < bottom else (top if hi > top else hi)
+    lo = bottom if lo < bottom else (top if lo > top else lo)
+    return lo, hi
+
+
+def stop_caps(
+    step: Callable[[int, float, float], Any],
+    limits: Sequence[float],
+    v_end: float,
+    stop_nodes: Sequence[int],
+    floor: Callable[[int, float], float],
+    iterations: int = 60,
+) -> tuple[float, ...]:
+    """The braking curve of the intermediate stops: a speed cap [m/s] per interval end.
+
+    A stop at node ``k`` caps the end of interval ``k − 1`` at 0. Going back from it, the cap at
+    the end of interval ``j − 1`` is the highest speed at node ``j`` from which full braking
+    ``floor(j, v)`` (the vehicle's, within its deceleration limit: :func:`protect`'s floor)
+    through interval ``j`` ends at or below the bound at its end (:func:`end_bounds` with the
+    caps found so far), by bisection on the entry energy of the exact step ``step`` (its end
+    energy grows with the entry energy); it stops where the cap no longer binds. With these
+    bounds the one-interval protection of :func:`protect` stops every train at every stop:
+    no action passes a stop at speed. The final stop keeps its one-interval rule (``v_end``
+    at the end of the last interval only).
+
+    Args:
+        step: The exact step ``step(i, E0, u) -> IntervalResult``.
+        limits: Speed limits per interval [m/s].
+        v_end: Speed at the final stop [m/s].
+        stop_nodes: Node index of each intermediate stop.
+        floor: Full braking force ``floor(i, v0)`` [N] at the start of interval ``i``.
+        iterations: Bisection steps.
+
+    Returns:
+        One cap per interval (``inf`` where no stop binds).
+    """
+    n = len(limits)
+    caps = [math.inf] * n
+    speeds = [min(limits[i], limits[i + 1]) for i in range(n - 1)] + [v_end]
+    previous = 0
+    for k in stop_nodes:
+        caps[k - 1] = 0.0
+        for j in range(k - 1, previous, -1):  # the entry of interval j: the end of j − 1
+            bound = min(speeds[j], caps[j])
+            target = 0.5 * bound * bound
+            e_hi = 0.5 * speeds[j - 1] ** 2
+
+            def ends_above(e0: float, j: int = j, target: float = target) -> bool:
+                res = step(j, e0, floor(j, math.sqrt(2.0 * e0)))
+                return not res.stalled and res.E1 > target + E_TOL
+
+            if not ends_above(e_hi):
+                break  # the limit before is slow enough: the curve ends here
+            lo, hi = 0.0, e_hi
+            for _ in range(iterations):
+                mid = 0.5 * (lo + hi)
+                if ends_above(mid):
+                    hi = mid
+                else:
+                    lo = mid
+            # 2·SPEED_TOL below: a train that ends interval j − 1 at its trigger still stops
+            caps[j - 1] = max(0.0, math.sqrt(2.0 * lo) - 2.0 * SPEED_TOL)
+        previous = k
+    return tuple(caps)
 
 
 def protect(
@@ -281,14 +407,17 @@ def protect(
     """The force applied for the requested force ``u_req`` and the intervention code.
 
     With the trigger ``Ẽ_i`` and the target ``Ē_i`` of :func:`end_bounds` and full braking
-    ``u_floor = −braking(v0)``:
+    ``u_floor = −braking(v0)``. With acceleration limits (``course.acceleration_limits``)
+    ``u_req`` is first clipped into :func:`acceleration_force_range` ``[u_lo, u_hi]`` and full
+    braking is ``u_floor = u_lo`` (the strongest braking the deceleration limit allows); then:
 
     * ``E1(u_req) ≤ Ẽ_i`` (or, for general vehicles, the train stalls under ``u_req``):
-      ``u_req``, :data:`KEEP`;
+      ``u_req``, :data:`KEEP` (:data:`ACCELERATION_LIMIT` when the clip changed it);
     * else the force ``u*`` with ``E1(u*) = Ē_i``: closed form ``c0 + mρ ((Ē − E0)/φ − η E0)``
       (:meth:`~limetime_env.physics.IntervalCoefficients.force_to`), or a bracketed root of
-      the exact step (:func:`bracket_force`) for general vehicles; :data:`FINAL_STOP` in the
-      last interval, else :data:`SPEED_LIMIT`;
+      the exact step (:func:`bracket_force`) for general vehicles; :data:`FINAL_STOP` where
+      the bound is a stop's (the last interval, the interval into an intermediate stop, the
+      stop's braking curve), else :data:`SPEED_LIMIT` (``course.bound_codes``);
     * ``u_floor`` and :data:`FULL_BRAKING` where ``u* < u_floor`` (general vehicles: where
       even full braking ends above ``Ẽ_i``).
 
@@ -306,19 +435,28 @@ def protect(
     if type(E0) is _ARRAY:
         return _protect_trains(course, i, E0, u_req, v0, envelope)
     trigger = course.triggers[i]
+    keep = KEEP
+    u_floor = None
+    if course.acceleration_limits is not None:
+        u_floor, u_hi = acceleration_force_range(course, i, v0, envelope)
+        if not u_floor <= u_req <= u_hi:
+            u_req = u_floor if u_req < u_floor else u_hi
+            keep = ACCELERATION_LIMIT
     if course.closed_form:
         if end_energy(E0, u_req, course.c0[i], course.m_rho, course.eta[i], course.phi[i]) <= (
             trigger
         ):
-            return u_req, KEEP
-        u_floor = -envelope.braking(v0)
+            return u_req, keep
+        if u_floor is None:
+            u_floor = -envelope.braking(v0)
         u = course.coefficients.force_to(i, E0, course.targets[i])
     else:
         step = course.stepper.step
         res = step(i, E0, u_req)
         if res.stalled or res.E1 <= trigger:
-            return u_req, KEEP
-        u_floor = -envelope.braking(v0)
+            return u_req, keep
+        if u_floor is None:
+            u_floor = -envelope.braking(v0)
         floor = step(i, E0, u_floor)
         if not floor.stalled and floor.E1 > trigger:
             return u_floor, FULL_BRAKING
@@ -330,7 +468,7 @@ def protect(
         u = bracket_force(end_state, u_floor, u_req, course.targets[i], trigger)
     if u < u_floor:
         return u_floor, FULL_BRAKING
-    return u, (FINAL_STOP if i == course.last else SPEED_LIMIT)
+    return u, course.bound_codes[i]
 
 
 def _protect_trains(
@@ -350,15 +488,23 @@ def _protect_trains(
     a = course.arrays
     c0, eta_i, phi_i = a.c0[i], a.eta[i], a.phi[i]
     m_rho = course.m_rho
+    keep: Any = KEEP
+    if course.acceleration_limits is not None:
+        u_floor, u_hi = acceleration_force_range(course, i, v0, envelope)
+        clipped = np.minimum(np.maximum(u_req, u_floor), u_hi)
+        keep = np.where(clipped != u_req, ACCELERATION_LIMIT, KEEP)
+        u_req = clipped
+    else:
+        u_floor = None
     intervene = end_energy(E0, u_req, c0, m_rho, eta_i, phi_i) > a.triggers[i]
     if not intervene.any():
-        return u_req, np.zeros(E0.shape, dtype=np.intp)
+        return u_req, (np.zeros(E0.shape, dtype=np.intp) if u_floor is None else keep)
     u_cf = force_to(a.targets[i], E0, c0, m_rho, eta_i, phi_i)
-    u_floor = -envelope.braking(v0)
+    if u_floor is None:
+        u_floor = -envelope.braking(v0)
     full = intervene & (u_cf < u_floor)
     u = np.where(intervene, np.where(full, u_floor, u_cf), u_req)
-    bound = np.where(i == course.last, FINAL_STOP, SPEED_LIMIT)
-    code = np.where(intervene, np.where(full, FULL_BRAKING, bound), KEEP)
+    code = np.where(intervene, np.where(full, FULL_BRAKING, a.bound_codes[i]), keep)
     return u, code
 
 
@@ -399,19 +545,95 @@ def bracket_force(
     return force_root(end_state, u_lo, u_hi, target, trigger - target, max_iter)
 
 
+# ---------------------------------------------------------------------------- stops
+def stop_outcome(
+    course: Course, i: Any, stalled: Any, distance: Any, E1: Any, u: Any, v1: Any
+) -> tuple[Any, Any]:
+    """``(rested, missed)`` after interval ``i``, which ends at an intermediate stop
+    (``course.stop_at[i] ≥ 0``): the simulator's rule (``docs/real-lines.md``).
+
+    The train is at rest at the stop when it stalls at most :data:`STOP_SHORT_TOL` (1 cm)
+    before the node, or reaches the node with ``E1 ≤ E_TOL`` or ``E1 ≤ STOP_SHORT_TOL · |a|``
+    while decelerating (``a = dE/ds`` the acceleration there, :meth:`IntervalStepper.
+    acceleration`: decelerating as it does, it would stop within 1 cm after the node). It has
+    *missed* the stop when it reaches the node faster. A stall farther before the node is
+    neither (a stall, :func:`terminate`).
+
+    Args:
+        course: The route's precomputed data.
+        i: Interval index (int, or int array: every entry must end at a stop).
+        stalled, distance: Of the exact step (bool and [m]).
+        E1, u, v1: End energy [J/kg], applied force [N] and end speed [m/s].
+    """
+    if type(E1) is _ARRAY:
+        a = course.arrays
+        short = stalled & (a.lengths[i] - distance <= STOP_SHORT_TOL)
+        slope = (u - a.c0[i] - course.c1 * v1 - a.c2[i] * v1 * v1) / course.m_rho
+        slow = (E1 <= E_TOL) | ((slope < 0.0) & (E1 <= -slope * STOP_SHORT_TOL))
+        reached = ~stalled
+        return short | (reached & slow), reached & ~slow
+    if stalled:
+        return course.lengths[i] - distance <= STOP_SHORT_TOL, False
+    if E1 <= E_TOL:
+        return True, False
+    slope = course.stepper.acceleration(i, u, v1)
+    rested = slope < 0.0 and E1 <= -slope * STOP_SHORT_TOL
+    return rested, not rested
+
+
+def departure(course: Course, i: Any, arrival: Any) -> Any:
+    """When a train that came to rest at the stop at the end of interval ``i`` at ``arrival``
+    [s] leaves: the simulator's dwell rule :meth:`~limetime_env.route.Stop.departure_time`,
+    ``max(arrival + min_dwell, departure_earliest)``."""
+    if type(arrival) is _ARRAY:
+        w = course.arrays.windows[i]
+        return np.maximum(arrival + w[:, 4], w[:, 2])
+    return course.route.stops[course.stop_at[i]].departure_time(arrival)  # type: ignore[index]
+
+
+def window_cost(course: Course, i: Any, arrival: Any, leave: Any) -> Any:
+    """Seconds outside the windows of the node at the end of interval ``i``
+    (``course.windows[i]``: ``(earliest, latest, departure_earliest, departure_latest,
+    min_dwell)``, ``±inf`` where open; all open at a node without a point).
+
+    ``max(0, earliest − t_a) + max(0, t_a − latest)`` for the passing (timing point) or arrival
+    (stop) time ``t_a = arrival``, plus ``max(0, t_d − departure_latest)`` for a stop's
+    departure ``t_d = leave`` (never before ``departure_earliest``: :func:`departure`). A
+    timing point's speed window is not priced.
+    """
+    if type(arrival) is _ARRAY:
+        w = course.arrays.windows[i]
+        early = np.maximum(w[:, 0] - arrival, 0.0)
+        late = np.maximum(arrival - w[:, 1], 0.0)
+        return early + late + np.maximum(leave - w[:, 3], 0.0)
+    earliest, latest, _, leave_latest, _ = course.windows[i]  # type: ignore[index]
+    cost = 0.0
+    if arrival < earliest:
+        cost += earliest - arrival
+    elif arrival > latest:
+        cost += arrival - latest
+    if leave > leave_latest:
+        cost += leave - leave_latest
+    return cost
+
+
 # ---------------------------------------------------------------------------- episode end
-def terminate(course: Course, i: Any, stalled: Any, distance: Any) -> tuple[Any, Any, Any]:
-    """Whether the episode ends after interval ``i``, and why (rules 3 and the arrival).
+def terminate(
+    course: Course, i: Any, stalled: Any, distance: Any, missed: Any = False
+) -> tuple[Any, Any, Any]:
+    """Whether the episode ends after interval ``i``, and why (rules 3, 5 and the arrival).
 
     A train that halts at most :data:`STOP_SHORT_TOL` before the end of the last interval has
     arrived, not stalled; a train arrives when it completes the last interval; the episode
-    terminates on arrival or stall.
+    terminates on arrival, stall or a missed stop (``missed``, of :func:`stop_outcome`).
 
     Args:
         course: The route's precomputed data.
         i: Interval index (int or int array).
-        stalled: Whether the exact step stalled (bool or bool array).
+        stalled: Whether the exact step stalled (bool or bool array); ``False`` for a train
+            that came to rest at an intermediate stop.
         distance: Distance covered in the interval [m] (float or array).
+        missed: Whether the train passed an intermediate stop without stopping.
 
     Returns:
         ``(terminated, stalled, arrived)``.
@@ -422,12 +644,12 @@ def terminate(course: Course, i: Any, stalled: Any, distance: Any) -> tuple[Any,
             short = course.arrays.lengths[i] - distance <= STOP_SHORT_TOL
             stalled = stalled & ~(last & short)
         arrived = last & ~stalled
-        return stalled | arrived, stalled, arrived
+        return stalled | arrived | missed, stalled, arrived
     if i == course.last:
         if stalled and course.lengths[i] - distance <= STOP_SHORT_TOL:
             stalled = False  # halted within 1 cm of the stopping point: arrived
         return True, stalled, not stalled
-    return stalled, stalled, False
+    return stalled or missed, stalled, False
 
 
 # ---------------------------------------------------------------------------- cost terms
@@ -477,6 +699,8 @@ def costs(
     s1: Any,
     stalled: Any,
     terminated: Any,
+    window: Any = 0.0,
+    missed: Any = False,
 ) -> dict[str, Any]:
     """The cost terms ``c_k`` of one step, by name in :data:`REWARD_TERMS` order.
 
@@ -489,7 +713,11 @@ def costs(
       :data:`SPEED_TOL` [m/s];
     * ``stall``: :func:`stall_cost` of the distance left at a stall;
     * ``overrun``: under full braking in the last interval, ``v1 − v_end`` [m/s] when the end
-      energy is above the trigger.
+      energy is above the trigger;
+    * ``window``: ``window`` [s], the seconds outside the windows of the node reached
+      (:func:`window_cost`);
+    * ``missed_stop``: :func:`stall_cost` of the distance left where a stop was passed
+      without stopping (``missed``).
 
     Args:
         course: The route's precomputed data.
@@ -503,6 +731,8 @@ def costs(
         E1, v1: End energy [J/kg] and speed [m/s].
         t1, s1: Time [s] and position [m] after the interval.
         stalled, terminated: Of :func:`terminate`.
+        window: Seconds outside the node's windows (:func:`window_cost`; 0 without one).
+        missed: Whether a stop was passed without stopping (:func:`stop_outcome`).
 
     Returns:
         A dict term → cost (floats, or arrays for arrays).
@@ -510,9 +740,9 @@ def costs(
     if type(E1) is _ARRAY:
         return _costs_trains(
             course, i, u, u_req, code, u_prev, comfort_weight, battery, distance, E1, v1, t1, s1,
-            stalled, terminated,
+            stalled, terminated, window, missed,
         )  # fmt: skip
-    c_late = c_interv = c_over = c_stall = c_overrun = 0.0
+    c_late = c_interv = c_over = c_stall = c_overrun = c_missed = 0.0
     if code:
         c_interv = intervention_cost(u, u_req, distance)
         if code == FULL_BRAKING:
@@ -525,6 +755,8 @@ def costs(
         c_late = lateness(t1, course.trip_time)
         if stalled:
             c_stall = stall_cost(course.length - s1)
+        elif missed:
+            c_missed = stall_cost(course.length - s1)
     return {
         "energy": battery / MJ,
         "comfort": comfort_cost(u, u_prev, comfort_weight),
@@ -533,6 +765,8 @@ def costs(
         "overspeed": c_over,
         "stall": c_stall,
         "overrun": c_overrun,
+        "window": window,
+        "missed_stop": c_missed,
     }
 
 
@@ -552,10 +786,12 @@ def _costs_trains(
     s1: np.ndarray,
     stalled: np.ndarray,
     terminated: np.ndarray,
+    window: Any = 0.0,
+    missed: Any = False,
 ) -> dict[str, np.ndarray]:
     """:func:`costs` for many trains."""
     shape = E1.shape
-    intervention = overspeed = overrun = late = stall = None
+    intervention = overspeed = overrun = late = stall = lost = None
     if code.any():
         intervention = intervention_cost(u, u_req, distance) * (code != KEEP)
         full = code == FULL_BRAKING
@@ -569,6 +805,8 @@ def _costs_trains(
         late = np.where(terminated, lateness(t1, course.trip_time), 0.0)
         if stalled.any():
             stall = np.where(stalled, stall_cost(course.length - s1), 0.0)
+        if type(missed) is _ARRAY and missed.any():
+            lost = np.where(missed & ~stalled, stall_cost(course.length - s1), 0.0)
     return {
         "energy": battery / MJ,
         "comfort": comfort_cost(u, u_prev, comfort_weight),
@@ -577,6 +815,8 @@ def _costs_trains(
         "overspeed": np.zeros(shape) if overspeed is None else overspeed,
         "stall": np.zeros(shape) if stall is None else stall,
         "overrun": np.zeros(shape) if overrun is None else overrun,
+        "window": window + np.zeros(shape) if type(window) is _ARRAY else np.full(shape, window),
+        "missed_stop": np.zeros(shape) if lost is None else lost,
     }
 
 
@@ -596,7 +836,7 @@ def weigh(costs: Mapping[str, Any], weights: Sequence[float]) -> tuple[dict[str,
         w = np.array(weights, dtype=float)[:, None]
         terms = 0.0 - w * np.array([costs[k] for k in REWARD_TERMS])
         return dict(zip(REWARD_TERMS, terms, strict=True)), np.add.reduce(terms, axis=0)
-    w_energy, w_comfort, w_late, w_interv, w_over, w_stall, w_overrun = weights
+    w_energy, w_comfort, w_late, w_interv, w_over, w_stall, w_overrun, w_window, w_missed = weights
     r_energy = 0.0 - w_energy * energy
     r_comfort = 0.0 - w_comfort * costs["comfort"]
     r_late = 0.0 - w_late * costs["lateness"]
@@ -604,6 +844,8 @@ def weigh(costs: Mapping[str, Any], weights: Sequence[float]) -> tuple[dict[str,
     r_over = 0.0 - w_over * costs["overspeed"]
     r_stall = 0.0 - w_stall * costs["stall"]
     r_overrun = 0.0 - w_overrun * costs["overrun"]
+    r_window = 0.0 - w_window * costs["window"]
+    r_missed = 0.0 - w_missed * costs["missed_stop"]
     rewards = {
         "energy": r_energy,
         "comfort": r_comfort,
@@ -612,8 +854,11 @@ def weigh(costs: Mapping[str, Any], weights: Sequence[float]) -> tuple[dict[str,
         "overspeed": r_over,
         "stall": r_stall,
         "overrun": r_overrun,
+        "window": r_window,
+        "missed_stop": r_missed,
     }
-    return rewards, r_energy + r_comfort + r_late + r_interv + r_over + r_stall + r_overrun
+    total = r_energy + r_comfort + r_late + r_interv + r_over + r_stall + r_overrun
+    return rewards, total + r_window + r_missed
 
 
 # ---------------------------------------------------------------------------- info
@@ -642,6 +887,12 @@ STEP_INFO = (
 )
 """Info keys only a step reports, besides :data:`SHARED_INFO` and the dicts ``rewards``
 (:func:`weigh`) and ``costs`` (:func:`costs`)."""
+
+JOURNEY_INFO = ("at_stop", "dwell", "missed_stop")
+"""Info keys a step of the single environment adds on a route with stops or timing points:
+the index of the stop the train came to rest at (``None`` if none), the dwell [s] added there
+(0 otherwise), and whether it passed a stop without stopping. (The native vector environment
+refuses such routes.)"""
 
 
 def efficiency(wheel: Any, battery: Any) -> Any:

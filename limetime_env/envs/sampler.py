@@ -1,4 +1,5 @@
-"""Seeded random routes for training on many trips: :class:`RandomRouteSampler`.
+"""Seeded random routes for training on many trips: :class:`RandomRouteSampler`, and a fixed
+list of routes drawn from at every reset: :class:`RoutePool`.
 
 A sampled route is built the way real lines are described: a length, sections of constant
 gradient, sections of constant speed limit (their change points need not coincide; they are
@@ -10,12 +11,15 @@ continuous-control minimum running time of the route times a random factor (by d
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from limetime_env.constants import KMH
 from limetime_env.envs.course import minimum_running_time
-from limetime_env.route import Route, Segment
+from limetime_env.route import Route, Segment, resolve_route
 from limetime_env.vehicle import Vehicle
 
 MAX_DRAWS = 100
@@ -162,6 +166,79 @@ class RandomRouteSampler:
                 break
             cuts.append(nxt)
         return cuts
+
+
+class RoutePool:
+    """A fixed list of routes, one drawn uniformly at every reset: ``pool(np_random) -> Route``.
+
+    Like a sampler it is given as the environment's ``route`` argument; the single and the
+    native vector environment draw the same route for the same seed (:meth:`index`: one
+    ``random()`` of the generator). The vector environment prepares each route's
+    data once, so a reset onto a pool route costs an index, not a route's preparation (a
+    :class:`RandomRouteSampler` draw computes a minimum running time, tens of ms):
+    :meth:`draw` fills a pool from a sampler once.
+
+    Args:
+        routes: Routes, or anything :func:`limetime_env.route.resolve_route` accepts (preset
+            names, ``ttobench:<id>``, JSON paths).
+        seed: Seed of the pool's own generator (the same sequence of routes whatever the
+            environment's seed), or ``None`` to draw from the generator the environment passes.
+
+    Raises:
+        ValueError: No routes, or a name that does not resolve (its own message).
+    """
+
+    def __init__(self, routes: Sequence[Route | str | Path], seed: int | None = None) -> None:
+        if isinstance(routes, str | Path | Route) or not len(routes):
+            raise ValueError(f"routes must be a non-empty list of routes, got {routes!r}")
+        self.routes = tuple(r if isinstance(r, Route) else resolve_route(r) for r in routes)
+        self.seed = seed
+        self._rng = None if seed is None else np.random.default_rng(seed)
+
+    @classmethod
+    def draw(
+        cls,
+        sampler: Callable[..., Route],
+        count: int,
+        seed: int,
+        vehicle: Vehicle | None = None,
+        pool_seed: int | None = None,
+    ) -> RoutePool:
+        """A pool of ``count`` routes drawn once from ``sampler`` with a generator seeded
+        ``seed`` (``sampler(rng)``, or ``sampler(rng, vehicle)`` when ``vehicle`` is given);
+        ``pool_seed`` is the pool's own seed (see the class)."""
+        if isinstance(count, bool) or not isinstance(count, int) or count < 1:
+            raise ValueError(f"count must be an integer >= 1, got {count!r}")
+        rng = np.random.default_rng(seed)
+        draws = [sampler(rng) if vehicle is None else sampler(rng, vehicle) for _ in range(count)]
+        return cls(draws, seed=pool_seed)
+
+    def __len__(self) -> int:
+        return len(self.routes)
+
+    def __repr__(self) -> str:
+        names = ", ".join(r.name for r in self.routes[:3]) + (", …" if len(self) > 3 else "")
+        return f"RoutePool([{names}] ({len(self)} routes), seed={self.seed})"
+
+    def index(self, np_random: np.random.Generator) -> int:
+        """The index of the next route, ``⌊U · len(pool)⌋`` for one ``U = random()`` (uniform
+        to within ``len(pool) / 2⁵³``; a third of the cost of ``integers``), from the pool's
+        own generator when it has a seed, else from ``np_random``."""
+        rng = self._rng if self._rng is not None else np_random
+        return int(rng.random() * len(self.routes))
+
+    def indices(self, generators: Sequence[np.random.Generator]) -> list[int]:
+        """:meth:`index` for each generator in turn (the draws of many environments' resets,
+        in that order)."""
+        count = len(self.routes)
+        if self._rng is not None:
+            own = self._rng
+            return [int(own.random() * count) for _ in generators]
+        return [int(rng.random() * count) for rng in generators]
+
+    def __call__(self, np_random: np.random.Generator, vehicle: Any = None) -> Route:
+        """The next route (:meth:`index`); ``vehicle`` is ignored (the routes are given)."""
+        return self.routes[self.index(np_random)]
 
 
 def _merge(

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from gymnasium import spaces
+from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
@@ -15,7 +16,8 @@ from limetime_env import batch
 from limetime_env.efficiency_map import EfficiencyMap
 from limetime_env.envs import config, rules
 from limetime_env.envs.config import RESET_OPTIONS
-from limetime_env.envs.course import Course, RouteLike, prepare_course
+from limetime_env.envs.course import Course, CourseArrays, RouteLike, prepare_course
+from limetime_env.envs.limetime_env import COURSE_CACHE_SIZE
 from limetime_env.envs.observation import bounds, features, write_dynamic, write_position
 from limetime_env.envs.rules import (
     SHARED_INFO,
@@ -29,9 +31,19 @@ from limetime_env.envs.rules import (
     terminate,
     weigh,
 )
+from limetime_env.envs.sampler import RandomRouteSampler, RoutePool
+from limetime_env.route import Route
 from limetime_env.vehicle import Vehicle
 
-__all__ = ["INTERVENTION_KINDS", "SHARED_INFO", "STATE", "STEP_INFO", "LiMETIMEVectorEnv"]
+__all__ = [
+    "INTERVENTION_KINDS",
+    "SHARED_INFO",
+    "STATE",
+    "STEP_INFO",
+    "CourseStack",
+    "LiMETIMEVectorEnv",
+    "TrainCourses",
+]
 
 INTERVENTION_KINDS = np.array(rules.INTERVENTION_KINDS)
 """``info["intervention_kind"]`` by intervention code (:data:`limetime_env.envs.rules.KEEP`
@@ -160,22 +172,30 @@ class LiMETIMEVectorEnv(VectorEnv):
         self.max_episode_steps = None
         if max_episode_steps is not None:
             self.max_episode_steps = config.count("max_episode_steps", max_episode_steps, 1)
-        if callable(route) and not isinstance(route, str | Path):
-            raise NotImplementedError(
-                "the native vector environment drives one fixed route; a route sampler "
-                "(routes of different lengths) is not supported: use gym.make_vec(..., "
-                "vectorization_mode='sync') for random routes"
-            )
         self.vehicle = config.resolve_vehicle(vehicle)
         batch.check_closed_form(self.vehicle)
         self.efficiency_map = config.resolve_efficiency_map(efficiency_map, self.vehicle)
         self.reward_weights = rules.reward_weights(reward_weights)
         self.lookahead = config.count("lookahead", lookahead, minimum=0)
         self.max_interval_length = config.interval_length(max_interval_length)
-        self.course: Course = prepare_course(
-            route, self.vehicle, self.efficiency_map, self.lookahead, self.max_interval_length
-        )
-        self._arrays = self.course.arrays
+        # One fixed route (self.course), or a route per train drawn at every reset from a
+        # RoutePool (each route prepared once, here) or another sampler (self._sampler).
+        self.course: Course | None = None
+        self._sampler: Callable[..., Route] | None = None
+        self._pool: RoutePool | None = None
+        self._trains: TrainCourses | None = None
+        self._option_slots: dict[Any, int] = {}
+        self._option_courses: dict[Any, Course] = {}
+        if callable(route) and not isinstance(route, Route | str | Path):
+            self._sampler = route
+            self._rngs: list[np.random.Generator | None] = [None] * self.num_envs
+            if isinstance(route, RoutePool):
+                self._pool = route
+                stack = CourseStack([self._prepare(r) for r in route.routes])
+                self._trains = TrainCourses(stack, np.zeros(self.num_envs, np.intp))
+        else:
+            self.course = self._prepare(route)
+            self._arrays = self.course.arrays
         self._energy = batch.BatchEnergy(self.vehicle, self.efficiency_map)
         self._envelope = ForceEnvelope.of(self.vehicle)
         self._comfort_weight = self.vehicle.comfort_weight
@@ -189,7 +209,8 @@ class LiMETIMEVectorEnv(VectorEnv):
         n = self.num_envs
         self._state = np.zeros((len(STATE), n))
         # Autoresets, like a single env's reset() without options, start from the default.
-        self._start = _frozen(self._start_state({}))
+        if self.course is not None:
+            self._start = _frozen(self._start_state({}))
         self._autoreset = np.zeros(n, dtype=bool)
         self._started = False
         self._last_obs = np.zeros((n, len(low)), np.float32)
@@ -207,10 +228,14 @@ class LiMETIMEVectorEnv(VectorEnv):
     ) -> tuple[np.ndarray, dict[str, Any]]:
         """Start trips (see Starting State); returns the observations and the reset info."""
         n = self.num_envs
+        seeds: list[Any] = [None] * n
         if isinstance(seed, list | tuple):
             if len(seed) != n:
                 raise ValueError(f"seed list must have {n} entries (num_envs), got {len(seed)}")
+            seeds = list(seed)
             seed = seed[0]
+        elif seed is not None:
+            seeds = [int(seed) + k for k in range(n)]
         super().reset(seed=None if seed is None else int(seed))
         opts = dict(options or {})
         mask = opts.pop("reset_mask", None)
@@ -225,15 +250,33 @@ class LiMETIMEVectorEnv(VectorEnv):
                 )
             if not self._started and not mask.all():
                 raise ValueError("the first reset must reset every environment (no reset_mask)")
-        start = self._start if not opts else self._start_state(opts)
+        if self._sampler is None:
+            start = self._start if not opts else self._start_state(opts)
+        else:
+            # New routes for the trains reset (each train's generator seeded as SyncVectorEnv
+            # seeds its environments); a failed reset leaves the trains to be reset again.
+            route = opts.pop("route", None)
+            trains = np.flatnonzero(mask)
+            for k in trains.tolist():
+                if seeds[k] is not None:
+                    self._rngs[k] = seeding.np_random(int(seeds[k]))[0]
+            try:
+                self._draw(trains, route)
+                start = self._start_state(opts, mask)
+            except BaseException:
+                self._started = False
+                raise
         self._state = _frozen(np.where(mask, start, self._state))
         self._autoreset = self._autoreset & ~mask
         self._started = True
         rows = self._state[INTERVAL].astype(np.intp)
-        fresh = self._observe(rows, self._state)
+        view = self._trains
+        flat = rows if view is None else rows + view.base
+        fresh = self._observe(flat, self._state)
         obs = fresh if mask.all() else np.where(mask[:, None], fresh, self._last_obs)
         self._last_obs = obs
-        info = self._shared_info(self._state, rows, self._arrays.positions[rows])
+        positions = self._arrays.positions if view is None else view.arrays.positions
+        info = self._shared_info(self._state, rows, positions[flat])
         if not mask.all():
             frozen = _frozen(mask.copy())
             info |= {f"_{k}": frozen for k in SHARED_INFO}
@@ -251,10 +294,22 @@ class LiMETIMEVectorEnv(VectorEnv):
         resetting = self._autoreset
         any_reset = bool(resetting.any())
         a = self._actions(actions, ignore=resetting if any_reset else None)
-        c, A, S = self.course, self._arrays, self._state
+        view = self._trains
+        if view is None:
+            c: Any = self.course
+            A = self._arrays
+        else:
+            if any_reset:  # the restarting trains' new routes (as their single env's reset)
+                self._draw(np.flatnonzero(resetting), None)
+            c = view
+            A = view.arrays
+        S = self._state
         # Trains that reset in this step are stepped from their terminal state too (index
-        # clamped to the route); their results are replaced by the reset below.
+        # clamped to the route); their results are replaced by the reset below. With a route
+        # per train, ``i`` is the flat index into the stacked arrays (CourseStack).
         i = S[INTERVAL].astype(np.intp)
+        if view is not None:
+            i += view.base
         if any_reset:
             np.minimum(i, c.last, out=i)
         E0, v0, t0 = S[ENERGY], S[SPEED], S[TIME]
@@ -281,8 +336,9 @@ class LiMETIMEVectorEnv(VectorEnv):
         i1 = i + 1
         if stalled.any():
             i1 = i1 - stalled
+        local = i1 if view is None else i1 - view.base
         new = np.array(
-            [i1, E1, v1, t1, u, self._ones, S[BATTERY] + battery, S[WHEEL] + wheel, S[STEPS] + 1]
+            [local, E1, v1, t1, u, self._ones, S[BATTERY] + battery, S[WHEEL] + wheel, S[STEPS] + 1]
         )
         truncated = self._false
         if self.max_episode_steps is not None:
@@ -292,21 +348,22 @@ class LiMETIMEVectorEnv(VectorEnv):
         if any_reset:
             # Autoreset (NEXT_STEP): those trains restart and report the reset info.
             keep = ~resetting
-            new = np.where(resetting, self._start, new)
+            new = np.where(resetting, self._start if view is None else view.start(), new)
             reward = np.where(keep, reward, 0.0)
             done = done & keep
             truncated = truncated & keep
             stalled = stalled & keep
             rows = new[INTERVAL].astype(np.intp)
-            position = np.where(keep, s1, A.positions[rows])
+            flat = rows if view is None else rows + view.base
+            position = np.where(keep, s1, A.positions[flat])
             keep = _frozen(keep)
             masks = dict.fromkeys(masks, keep) | {f"_{k}": self._all for k in SHARED_INFO}
             term_masks = dict.fromkeys(term_masks, keep)
         else:
-            rows = i1
+            rows, flat = local, i1
         self._state = new = _frozen(new)
         # Observe.
-        obs = self._observe(rows, new, stalled, s1)
+        obs = self._observe(flat, new, stalled, s1)
         self._last_obs = obs
         self._autoreset = done | truncated
         # Info.
@@ -358,34 +415,48 @@ class LiMETIMEVectorEnv(VectorEnv):
             raise ValueError(f"actions must be finite, got {a[j]!r} for environment {j}")
         return np.minimum(np.maximum(a, -1.0), 1.0)
 
-    def _start_state(self, opts: Mapping[str, Any]) -> np.ndarray:
+    def _start_state(self, opts: Mapping[str, Any], mask: np.ndarray | None = None) -> np.ndarray:
         """Start state per train (rows of :data:`STATE`) from the reset options, validated
-        as the single env validates them."""
+        as the single env validates them (the route-dependent checks for the trains in
+        ``mask`` only, when given)."""
         unknown = sorted(set(opts) - set(RESET_OPTIONS))
         if unknown:
             raise ValueError(
                 f"unknown reset options {unknown}; valid options: {[*RESET_OPTIONS, 'reset_mask']}"
             )
-        c, n = self.course, self.num_envs
+        view = self._trains
+        c: Any = self.course if view is None else view
+        n = self.num_envs
         if opts.get("route") is not None:
             raise NotImplementedError(
-                "reset option 'route' is not supported by the native vector environment (all "
-                "trains share one route); build a new one with gym.make_vec(..., route=...)"
+                "reset option 'route' is not supported by the native vector environment on "
+                "one fixed route (all trains share it); build a new one with "
+                "gym.make_vec(..., route=...), or give a RoutePool or sampler as the route"
             )
         i0 = self._option("interval", opts, 0, np.int64)
-        if ((i0 < 0) | (i0 >= c.n)).any():
-            bad_i = i0[(i0 < 0) | (i0 >= c.n)][0]
+        count = np.broadcast_to(c.n, (n,))
+        bad_i = (i0 < 0) | (i0 >= count)
+        if mask is not None:
+            bad_i &= mask
+        if bad_i.any():
+            j = int(np.flatnonzero(bad_i)[0])
             raise ValueError(
-                f"reset option 'interval' must be in [0, {c.n - 1}], got {int(bad_i)!r}"
+                f"reset option 'interval' must be in [0, {count[j] - 1}], got {int(i0[j])!r}"
             )
+        if view is None:
+            limits = self._arrays.limits[i0]
+        else:
+            limits = view.arrays.limits[np.minimum(np.maximum(i0, 0), count - 1) + view.base]
         v0 = self._option("speed", opts, c.v_start, np.float64)
-        bad = (v0 < 0.0) | (v0 > self._arrays.limits[i0] + SPEED_TOL)
+        bad = (v0 < 0.0) | (v0 > limits + SPEED_TOL)
+        if mask is not None:
+            bad &= mask
         if bad.any():
             j = int(np.flatnonzero(bad)[0])
+            name = c.route.name if view is None else view.route[j].name
             raise ValueError(
                 f"start speed {float(v0[j])!r} m/s of train {j} must be in [0, "
-                f"{self._arrays.limits[i0[j]]:g}] m/s, the speed limit of interval {i0[j]} (route "
-                f"{c.route.name!r})"
+                f"{limits[j]:g}] m/s, the speed limit of interval {i0[j]} (route {name!r})"
             )
         t0 = self._option("time_used", opts, 0.0, np.float64)
         if (t0 < 0.0).any():
@@ -400,6 +471,111 @@ class LiMETIMEVectorEnv(VectorEnv):
             )
         zeros = np.zeros(n)
         return np.array([i0, 0.5 * v0 * v0, v0, t0, u_prev, has_prev, zeros, zeros, zeros])
+
+    # ------------------------------------------------------------------ routes per train
+    @property
+    def routes(self) -> tuple[Route, ...]:
+        """The route of each train's current episode (as driven, after splitting)."""
+        if self._trains is not None:
+            return tuple(self._trains.route)
+        if self.course is None:
+            raise RuntimeError("no routes before the first reset(): the sampler draws them")
+        return (self.course.route,) * self.num_envs
+
+    def _prepare(self, route: RouteLike, t_min: float | None = None) -> Course:
+        """The course of ``route``, prepared as the single env prepares it (train length and
+        acceleration limits on, as its defaults). Routes with stops or timing points are
+        refused: the vector step has no stops, dwells or windows yet."""
+        course = prepare_course(
+            route,
+            self.vehicle,
+            self.efficiency_map,
+            self.lookahead,
+            self.max_interval_length,
+            t_min,
+            train_length=True,
+            acceleration_limits=True,
+        )
+        if course.route.has_windows:
+            raise NotImplementedError(
+                f"route {course.route.name!r} has {len(course.route.stops)} stop(s) and "
+                f"{len(course.route.timing_points)} timing point(s); the native vector "
+                "environment does not drive journeys yet: use the single env "
+                "(gym.make('LiMETIME-v0', route=...)) or gym.make_vec(..., "
+                "vectorization_mode='sync')"
+            )
+        return course
+
+    def _rng(self, train: int) -> np.random.Generator:
+        """Train ``train``'s generator: its single env's ``np_random`` (unseeded: random)."""
+        rng = self._rngs[train]
+        if rng is None:
+            rng = self._rngs[train] = seeding.np_random()[0]
+        return rng
+
+    def _sampled_course(self, train: int) -> Course:
+        """The next route of train ``train``'s sampler draw, as the single env draws it."""
+        sampler, rng = self._sampler, self._rng(train)
+        t_min = None
+        if isinstance(sampler, RandomRouteSampler):
+            route = sampler(rng, vehicle=self.vehicle)
+            if sampler.vehicle is None or sampler.vehicle == self.vehicle:
+                t_min = route.metadata.get("minimum_running_time_s")
+        else:
+            route = sampler(rng)  # type: ignore[misc]
+        if not isinstance(route, Route):
+            raise ValueError(f"the route sampler must return a Route, got {route!r}")
+        return self._prepare(route, t_min)
+
+    def _option_key(self, route: Any) -> Any:
+        """The cache key of a reset option ``route`` (``None`` when it is not hashable)."""
+        try:
+            return (route, hash(route))
+        except TypeError:
+            return None
+
+    def _draw(self, trains: np.ndarray, route: Any) -> None:
+        """New routes for the trains ``trains`` (ascending indices), drawn in that order as
+        their single envs' resets draw them: the reset option ``route`` for all of them
+        when given, else the pool's or the sampler's next route from each train's generator.
+        """
+        n, view = self.num_envs, self._trains
+        option, key = None, None
+        if route is not None:
+            key = self._option_key(route)
+            option = self._option_courses.get(key) if key is not None else None
+            if option is None:
+                option = self._prepare(route)
+                if key is not None:
+                    if len(self._option_courses) >= COURSE_CACHE_SIZE:
+                        self._option_courses.pop(next(iter(self._option_courses)))
+                    self._option_courses[key] = option
+        if self._pool is not None:
+            assert view is not None
+            if option is not None:
+                slot = self._option_slots.get(key) if key is not None else None
+                if slot is None:
+                    slot = len(view.stack.courses)
+                    view.stack.put(slot, option)
+                    if key is not None:
+                        self._option_slots[key] = slot
+                view.slots[trains] = slot
+            else:
+                rngs = self._rngs
+                gens = [rngs[k] for k in trains.tolist()]
+                if None in gens:
+                    gens = [self._rng(k) for k in trains.tolist()]
+                view.slots[trains] = self._pool.indices(gens)
+            view.refresh(trains)
+            return
+        courses = [self._sampled_course(k) if option is None else option for k in trains.tolist()]
+        if view is None:  # the first reset: every train
+            stack = CourseStack(courses)
+            self._trains = TrainCourses(stack, np.arange(n))
+            return
+        for k, course in zip(trains.tolist(), courses, strict=True):
+            view.stack.put(k, course)
+        view.refresh(trains)
 
     def _option(self, name: str, opts: Mapping[str, Any], default: float, dtype: type) -> Any:
         """One reset option broadcast to ``(num_envs,)``."""
@@ -436,8 +612,9 @@ class LiMETIMEVectorEnv(VectorEnv):
         """Observations: static table ``rows`` (node index; ``N`` after arrival) plus the
         dynamic entries of ``state`` (:func:`~limetime_env.envs.observation.write_dynamic`);
         a stalled train's distance entries show where it stopped (position ``s1``)."""
-        c = self.course
-        obs = np.take(self._arrays.table, rows, axis=0)
+        view = self._trains
+        c: Any = self.course if view is None else view
+        obs = np.take(self._arrays.table if view is None else view.arrays.table, rows, axis=0)
         write_dynamic(
             obs,
             state[SPEED],
@@ -448,7 +625,8 @@ class LiMETIMEVectorEnv(VectorEnv):
             self._envelope,
         )
         if stalled is not None and s1 is not None and stalled.any():
-            write_position(obs, s1, c.length, np.flatnonzero(stalled))
+            trains = np.flatnonzero(stalled)
+            write_position(obs, s1, c.length if view is None else c.length[trains], trains)
         return obs
 
     def _shared_info(
@@ -469,9 +647,10 @@ class LiMETIMEVectorEnv(VectorEnv):
 
     def _reset_only_info(self, mask: np.ndarray) -> dict[str, Any]:
         """The keys only a reset reports, masked to the trains in ``mask``."""
-        c = self.course
+        view = self._trains
+        c: Any = self.course if view is None else view
         route = np.full(self.num_envs, None, dtype=object)
-        route[mask] = c.route
+        route[mask] = c.route if view is None else c.route[mask]
         frozen = _frozen(mask.copy())
         return {
             "trip_time": np.where(mask, c.trip_time, 0.0),
@@ -481,6 +660,180 @@ class LiMETIMEVectorEnv(VectorEnv):
             "_minimum_running_time": frozen,
             "_route": frozen,
         }
+
+
+# ---------------------------------------------------------------------- routes per train
+class CourseStack:
+    """The :class:`~limetime_env.envs.course.CourseArrays` of several routes in one table.
+
+    Slot ``r`` holds one :class:`Course` (``n_r`` intervals): its entries sit at the flat
+    indices ``r·S … r·S + n_r`` of every array of :attr:`arrays`, ``S`` (:attr:`stride`) being
+    at least the longest route's ``n + 1``; the per-interval arrays hold interval ``j`` at
+    ``r·S + j``, the per-node arrays (positions, the observation table) node ``j`` there. The
+    rest of a slot repeats its last entry (padding that a step never reads: a train's index
+    stays within ``r·S … r·S + n_r``). So the rules, given a flat index per train, read every
+    train's own route with one fancy index, whatever the routes' lengths.
+
+    Args:
+        courses: One course per slot (at least one).
+    """
+
+    def __init__(self, courses: Sequence[Course]) -> None:
+        if not courses:
+            raise ValueError("a CourseStack needs at least one course")
+        self.courses = list(courses)
+        r = len(self.courses)
+        self.n = np.array([c.n for c in self.courses], dtype=np.intp)
+        self.trip_time = np.array([c.trip_time for c in self.courses], dtype=float)
+        self.v_start = np.array([c.v_start for c in self.courses], dtype=float)
+        self.v_end = np.array([c.v_end for c in self.courses], dtype=float)
+        self.length = np.array([c.length for c in self.courses], dtype=float)
+        self.minimum_running_time = np.array(
+            [c.minimum_running_time for c in self.courses], dtype=float
+        )
+        self.routes = np.empty(r, dtype=object)
+        self.routes[:] = [c.route for c in self.courses]
+        self.numbers_changed = True
+        """Whether a slot's numbers changed since :class:`TrainCourses` last read them."""
+        self.stride = 0
+        self._layout(int(self.n.max()) + 1)
+
+    def _layout(self, stride: int) -> None:
+        """Allocate the flat arrays for ``stride`` entries per slot and write every slot."""
+        first = self.courses[0].arrays
+        self.stride = stride
+        size = len(self.courses) * stride
+        self._flat = {
+            name: np.empty((size, *getattr(first, name).shape[1:]), getattr(first, name).dtype)
+            for name in CourseArrays.__dataclass_fields__
+        }
+        for slot, course in enumerate(self.courses):
+            self._write(slot, course)
+        self.arrays = CourseArrays(**self._flat)
+
+    def _write(self, slot: int, course: Course) -> None:
+        """Copy ``course``'s arrays into slot ``slot`` (padded with their last entry)."""
+        lo, hi = slot * self.stride, (slot + 1) * self.stride
+        source = course.arrays
+        for name, flat in self._flat.items():
+            values = getattr(source, name)
+            k = len(values)
+            flat[lo : lo + k] = values
+            flat[lo + k : hi] = values[-1]
+
+    def put(self, slot: int, course: Course) -> None:
+        """Hold ``course`` in ``slot`` (``slot == len(courses)`` appends one); the stride
+        grows (everything is laid out again) when the course is longer than it allows."""
+        if slot == len(self.courses):
+            self.courses.append(course)
+            self.n = np.append(self.n, 0)
+            for name in ("trip_time", "v_start", "v_end", "length", "minimum_running_time"):
+                setattr(self, name, np.append(getattr(self, name), 0.0))
+            self.routes = np.append(self.routes, np.array([None], dtype=object))
+            grow = True
+        else:
+            self.courses[slot] = course
+            grow = False
+        self.n[slot] = course.n
+        self.trip_time[slot] = course.trip_time
+        self.v_start[slot] = course.v_start
+        self.v_end[slot] = course.v_end
+        self.length[slot] = course.length
+        self.minimum_running_time[slot] = course.minimum_running_time
+        self.routes[slot] = course.route
+        self.numbers_changed = True
+        if grow or course.n + 1 > self.stride:
+            self._layout(max(course.n + 1, self.stride + (self.stride + 1) // 2))
+        else:
+            self._write(slot, course)
+
+
+class TrainCourses:
+    """Each train's route, as the rules of :mod:`limetime_env.envs.rules` read a course.
+
+    The rules take a :class:`Course` and an interval index per train; given this object and
+    *flat* indices into :attr:`arrays` (``base + i``), they read each train's own route:
+    :attr:`last` (the flat index of each train's last interval), :attr:`v_end`,
+    :attr:`trip_time` and :attr:`length` are arrays with one entry per train where a course
+    has one number. :meth:`refresh` recomputes them after trains changed slots or the stack
+    changed. The vehicle's numbers (``closed_form``, ``m_rho``, ``c1``,
+    ``acceleration_limits``) are those of every course (one vehicle, one preparation).
+
+    Args:
+        stack: The routes' data.
+        slots: The slot of each train's route.
+    """
+
+    def __init__(self, stack: CourseStack, slots: np.ndarray) -> None:
+        first = stack.courses[0]
+        self.closed_form = first.closed_form
+        self.m_rho = first.m_rho
+        self.c1 = first.c1
+        self.acceleration_limits = first.acceleration_limits
+        self.stack = stack
+        self.slots = np.asarray(slots, dtype=np.intp).copy()
+        self.arrays: CourseArrays = stack.arrays
+        self.refresh()
+
+    def refresh(self, trains: np.ndarray | None = None) -> None:
+        """Recompute the per-train arrays from :attr:`slots` and the stack: those of the
+        trains ``trains`` when the stride has not changed since the last refresh, else all."""
+        st = self.stack
+        if trains is None or self.arrays is not st.arrays:
+            slots = self.slots
+            self.arrays = st.arrays
+            self._numbers = np.array(
+                [st.trip_time, st.v_start, st.v_end, st.length, st.minimum_running_time]
+            )
+            self.base = slots * st.stride
+            self.n = st.n[slots]
+            self.last = self.base + self.n - 1
+            self._values = self._numbers[:, slots]
+            self.route = st.routes[slots]
+            return
+        slots = self.slots[trains]
+        if st.numbers_changed:  # a slot was rewritten (a sampler's new route)
+            self._numbers = np.array(
+                [st.trip_time, st.v_start, st.v_end, st.length, st.minimum_running_time]
+            )
+            st.numbers_changed = False
+        self.base[trains] = base = slots * st.stride
+        self.n[trains] = n = st.n[slots]
+        self.last[trains] = base + n - 1
+        self._values[:, trains] = self._numbers[:, slots]
+        self.route[trains] = st.routes[slots]
+
+    @property
+    def trip_time(self) -> np.ndarray:
+        """Deadline T [s] per train."""
+        return self._values[0]
+
+    @property
+    def v_start(self) -> np.ndarray:
+        """Start speed [m/s] per train."""
+        return self._values[1]
+
+    @property
+    def v_end(self) -> np.ndarray:
+        """End speed [m/s] per train."""
+        return self._values[2]
+
+    @property
+    def length(self) -> np.ndarray:
+        """Route length L [m] per train."""
+        return self._values[3]
+
+    @property
+    def minimum_running_time(self) -> np.ndarray:
+        """Continuous-control minimum running time [s] per train."""
+        return self._values[4]
+
+    def start(self) -> np.ndarray:
+        """The default start state of every train on its route (rows of :data:`STATE`): the
+        node 0 at ``v_start``, as a single env's ``reset()`` without options."""
+        v0 = self.v_start
+        zeros = np.zeros(len(v0))
+        return np.array([zeros, 0.5 * v0 * v0, v0, zeros, zeros, zeros, zeros, zeros, zeros])
 
 
 def _frozen(arr: np.ndarray) -> np.ndarray:

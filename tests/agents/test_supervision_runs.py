@@ -357,8 +357,9 @@ def test_tune_refuses_what_the_native_env_does_not_cover(tmp_path: Path, capsys)
     pytest.importorskip("optuna")
     db = tmp_path / "s.db"
     argv = ["tune", "--algo", "ppo", "--trials", "1", "--storage", f"sqlite:///{db}"]
-    argv += ["--runs", str(tmp_path / "runs"), "--vec-env", "native"]
-    assert main(argv) == 2  # the default route is random
+    argv += ["--runs", str(tmp_path / "runs"), "--vec-env", "native", "--vehicle", "gpops-virm6"]
+    assert main(argv) == 2  # a power-limited vehicle has no closed form
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "--vec-env native does not cover route 'random'" in err[0], err
+    assert len(err) == 1 and "--vec-env native does not cover" in err[0], err
+    assert "gpops-virm6" in err[0], err
     assert not db.exists()  # refused before the study opens

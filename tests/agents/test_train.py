@@ -133,8 +133,8 @@ def test_native_vec_env_refuses_uncovered_runs_before_writing(tmp_path: Path, ti
     from limetime_env.cliutil import UsageError
 
     out = tmp_path / "random"
-    with pytest.raises(UsageError, match="--vec-env native does not cover route 'random'"):
-        train(_args("ppo", out, tiny, vec_env="native", route="random"))
+    with pytest.raises(UsageError, match="--vec-env native does not cover .*gpops-virm6"):
+        train(_args("ppo", out, tiny, vec_env="native", vehicle="gpops-virm6"))
     with pytest.raises(UsageError, match="time_pressure"):
         hyperparams = {**tiny("ppo"), "time_pressure": True}
         train(_args("ppo", out, tiny, vec_env="native", hyperparams=hyperparams))

@@ -208,7 +208,6 @@ def test_vec_normalize_equals_its_dummy_vec_env_twin() -> None:
 
 def test_check_native_refuses_what_is_not_covered_in_one_line() -> None:
     for config, words in (
-        (EnvConfig("random"), "route sampler"),
         (EnvConfig(vehicle="gpops-virm6"), "r1"),
         (EnvConfig(env_kwargs={"render_mode": "rgb_array"}), "render"),
     ):
@@ -220,6 +219,7 @@ def test_check_native_refuses_what_is_not_covered_in_one_line() -> None:
         check_native(EnvConfig(), {"incremental_action": 0.2})
     check_native(EnvConfig(), {})
     check_native(EnvConfig(efficiency_map=None, env_kwargs={"lookahead": 2}), {})
+    check_native(EnvConfig("random"), {})  # a route per environment, drawn at every reset
 
 
 def test_many_env_hyperparams_size_rollouts_and_keep_overrides() -> None:
@@ -272,9 +272,9 @@ def test_cli_trains_on_the_native_vec_env(tmp_path: Path, capsys) -> None:
     assert args["vec_env"] == "native" and args["n_envs"] == 32
     assert "--vec-env native" in (run / "command.txt").read_text()
     capsys.readouterr()
-    code = main(["train", "--algo", "ppo", "--route", "random", "--vec-env", "native",
-                 "--no-progress", "--out", str(tmp_path / "random")])  # fmt: skip
+    code = main(["train", "--algo", "ppo", "--vehicle", "gpops-virm6", "--vec-env", "native",
+                 "--no-progress", "--out", str(tmp_path / "general")])  # fmt: skip
     assert code == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("limetime train: error: --vec-env native does not cover route")
-    assert "\n" not in err and not (tmp_path / "random").exists()
+    assert "\n" not in err and not (tmp_path / "general").exists()

@@ -151,7 +151,7 @@ def test_each_rule_gives_the_same_numbers_for_floats_and_arrays(course, seed: in
         course, i, u, u_req, code, u_prev, 500.0, battery, dist, E1, v1, t1, s1,
         stalled_a, terminated,
     )  # fmt: skip
-    weights = tuple(float(w) for w in rng.uniform(0.1, 10.0, 7))
+    weights = tuple(float(w) for w in rng.uniform(0.1, 10.0, len(rules.REWARD_TERMS)))
     rewards, reward = rules.weigh(cost, weights)
     eff = rules.efficiency(wheel, battery)
     for j in range(n):
@@ -191,3 +191,68 @@ def test_envelope_with_power_limits_takes_floats_and_arrays() -> None:
     assert env.braking(v).tolist() == [env.braking(float(s)) for s in v]
     fractions = rules.force_fraction(np.array([5e5, 1e5, -1.5e5, -4e5]), env)
     assert fractions.tolist() == [1.0, 0.25, -0.5, -1.0]
+
+
+def test_the_journey_and_acceleration_rules_give_the_same_numbers_for_floats_and_arrays() -> None:
+    """Acceleration limits in ``protect``, ``stop_outcome``, ``departure``, ``window_cost``
+    and the missed-stop terms of ``terminate`` and ``costs``: array form = float form."""
+    import dataclasses
+
+    from limetime_env.route import Route, Segment, Stop, TimingPoint
+
+    vehicle = dataclasses.replace(
+        THESIS, name="thesis-limited", max_acceleration=0.5, max_deceleration=0.4
+    )
+    route = Route(
+        "toy-journey",
+        tuple(Segment(500.0, 0.01 * (k % 3 - 1), 25.0) for k in range(8)),
+        trip_time=600.0,
+        stops=(Stop(2000.0, min_dwell=30.0, arrival_latest=200.0, departure_earliest=150.0),),
+        timing_points=(TimingPoint(3000.0, earliest=250.0, latest=260.0),),
+    )
+    course = prepare_course(route, vehicle, None, 3, None, acceleration_limits=True)
+    assert course.acceleration_limits == (0.5, 0.4)
+    env = rules.ForceEnvelope.of(vehicle)
+    i, v0, E0, a = _trains(course, 3)
+    u_req = rules.action_to_force(a, v0, env)
+    u, code = rules.protect(course, i, E0, u_req, v0, env)
+    assert {rules.ACCELERATION_LIMIT, rules.FINAL_STOP, rules.KEEP} <= set(code.tolist())
+    lo, hi = rules.acceleration_force_range(course, i, v0, env)
+    n = len(i)
+    rng = np.random.default_rng(4)
+    stalled = rng.random(n) < 0.2
+    dist = np.where(stalled, rng.uniform(0.99, 1.0, n), 1.0) * np.array(course.lengths)[i]
+    E1 = np.where(stalled, 0.0, rng.choice([0.0, 1e-4, 0.5, 50.0], n))
+    v1 = np.sqrt(2.0 * E1)
+    t1 = rng.uniform(0.0, 400.0, n)
+    s1 = np.array(course.positions)[i] + dist
+    stop = np.array(course.stop_at)[i] >= 0
+    rested, missed = rules.stop_outcome(course, i, stalled, dist, E1, u, v1)
+    missed = missed & stop
+    leave = np.where(stop, rules.departure(course, i, t1), t1)
+    window = rules.window_cost(course, i, t1, leave)
+    terminated, stalled_a, arrived = rules.terminate(course, i, stalled, dist, missed)
+    cost = rules.costs(
+        course, i, u, u_req, code, np.full(n, np.nan), 0.0, np.zeros(n), dist, E1, v1, t1, s1,
+        stalled_a, terminated, window, missed,
+    )  # fmt: skip
+    for j in range(n):
+        ij, f = int(i[j]), float
+        assert rules.protect(course, ij, f(E0[j]), f(u_req[j]), f(v0[j]), env) == (u[j], code[j])
+        assert rules.acceleration_force_range(course, ij, f(v0[j]), env) == (lo[j], hi[j])
+        if stop[j]:
+            one = rules.stop_outcome(
+                course, ij, bool(stalled[j]), f(dist[j]), f(E1[j]), f(u[j]), f(v1[j])
+            )
+            assert one == (rested[j], missed[j])
+            assert rules.departure(course, ij, f(t1[j])) == leave[j]
+        assert rules.window_cost(course, ij, f(t1[j]), f(leave[j])) == window[j]
+        ends = rules.terminate(course, ij, bool(stalled[j]), f(dist[j]), bool(missed[j]))
+        assert ends == (terminated[j], stalled_a[j], arrived[j])
+        one_cost = rules.costs(
+            course, ij, f(u[j]), f(u_req[j]), int(code[j]), None, 0.0, 0.0, f(dist[j]),
+            f(E1[j]), f(v1[j]), f(t1[j]), f(s1[j]), ends[1], ends[0], f(window[j]),
+            bool(missed[j]),
+        )  # fmt: skip
+        assert one_cost == {k: cost[k][j] for k in rules.REWARD_TERMS}
+    assert rested.any() and missed.any() and window.any() and cost["missed_stop"].any()

@@ -257,8 +257,8 @@ def test_bad_input() -> None:
         LiMETIMEVectorEnv(num_envs=2, vehicle=thesis.replace(r1=5.0))
     with pytest.raises(ValueError, match=r"Vehicle\.max_traction_power"):
         LiMETIMEVectorEnv(num_envs=2, vehicle=thesis.replace(max_traction_power=5e6))
-    with pytest.raises(NotImplementedError, match="sampler"):
-        LiMETIMEVectorEnv(num_envs=2, route=lambda rng: Route.preset("thesis-1"))
+    with pytest.raises(ValueError, match="must return a Route"):  # a sampler is covered
+        LiMETIMEVectorEnv(num_envs=2, route=lambda rng: "thesis-1").reset(seed=0)
     with pytest.raises(ValueError, match="num_envs"):
         LiMETIMEVectorEnv(num_envs=0)
     with pytest.raises(ValueError, match="render"):
