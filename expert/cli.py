@@ -304,6 +304,14 @@ def add_solve_options(parser: argparse.ArgumentParser, seed_option: str = "--see
         "(default 10)",
     )
     parser.add_argument(
+        "--discretisation-tol",
+        type=positive_float,
+        default=None,
+        metavar="PCT",
+        help="formulation exact, adaptive intervals: refine until the estimated distance to "
+        "the converged energy is at most PCT %% (default 0.2)",
+    )
+    parser.add_argument(
         "--no-acceleration-limits",
         dest="acceleration_limits",
         action="store_false",
@@ -348,7 +356,13 @@ def solve_options(args: argparse.Namespace) -> tuple[str | None, dict[str, Any]]
     }
     if args.comfort is not None:
         options["comfort"] = args.comfort
-    for name in ("windows", "window_weight", "acceleration_limits", "train_length"):
+    for name in (
+        "windows",
+        "window_weight",
+        "discretisation_tol",
+        "acceleration_limits",
+        "train_length",
+    ):
         if getattr(args, name, None) is not None:
             options[name] = getattr(args, name)
     solver = {

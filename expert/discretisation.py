@@ -568,17 +568,28 @@ def solve_mesh(
     vehicle: Vehicle,
     efficiency_map: Any,
     max_interval_length: Any,
+    *,
+    tol_pct: float | None = None,
     **options: Any,
 ) -> Any:
     """The exact result on the mesh that ``max_interval_length`` names (:func:`resolve_mesh`),
-    with :func:`attach`'s notes; ``options`` as for :func:`solve_adaptive`."""
+    with :func:`attach`'s notes; ``tol_pct`` the adaptive mesh's tolerance
+    (:data:`DEFAULT_TOL_PCT` when ``None``; only an adaptive mesh takes one), ``options`` as
+    for :func:`solve_adaptive`."""
     from expert.exact import is_closed_form, solve_thesis_type
     from expert.exact_general import solve_general
 
     closed = is_closed_form(vehicle)
     mesh = resolve_mesh(max_interval_length, closed)
     if mesh == "adaptive":
-        return solve_adaptive(route, vehicle, efficiency_map, **options)
+        tol = DEFAULT_TOL_PCT if tol_pct is None else float(tol_pct)
+        return solve_adaptive(route, vehicle, efficiency_map, tol_pct=tol, **options)
+    if tol_pct is not None:
+        raise ValueError(
+            f"discretisation_tol {tol_pct!r}: only the adaptive mesh refines to a tolerance, "
+            f"and max_interval_length {max_interval_length!r} gives mesh {mesh!r}; use "
+            "max_interval_length='adaptive' (--max-interval-length adaptive)"
+        )
     mesh_route = route if mesh == "route" else route.split(float(mesh))
     if closed:
         result = solve_thesis_type(mesh_route, vehicle, efficiency_map, **options)

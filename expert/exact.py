@@ -90,6 +90,7 @@ rolling-resistance energy, its node energies approach the cuts' floor
 EXACT_OPTION_NAMES = (
     "arrival_tol",
     "max_interval_length",
+    "discretisation_tol",
     "windows",
     "window_weight",
     "acceleration_limits",

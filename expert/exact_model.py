@@ -26,7 +26,7 @@ from expert.cells import CellBoxes
 from expert.exact_time import Cut, IntervalShape
 from expert.milp.highs import EARLY_STOP, NUMERICAL_TROUBLE, configure, has_point, run, status_word
 from expert.milp.model import INF, MilpModel
-from limetime_env.route import Stop
+from limetime_env.journey import Stop
 
 KN = 1e3
 """Model force unit [N]."""

@@ -14,9 +14,11 @@ the true problem over constant-force plans on the solved intervals; ``lower_boun
 ``certified_gap`` of the plan): ``optimal`` when the certified gap ``(objective − bound)/bound`` is
 within the MIP gap tolerance (``mip_rel_gap``, 1e-4 by default), else ``feasible (certified gap
 x %)``; ``mip_gap`` stays the map loop's gap between its own model's bound and the plan. Without a
-certificate: ``optimal`` / ``gap limit`` from that gap as before. General vehicles are a fixed
-point of the sequential linearisation (the power envelope makes the problem non-convex),
-reported as ``local optimum (sequential linearisation)`` and never as proven optimal.
+certificate: ``gap limit`` from that gap, and with a map :data:`UNCERTIFIED` where the map model
+alone is optimal (its cells are not the true battery energy, so that is no proof). General
+vehicles are a fixed point of the sequential linearisation (the power envelope makes the
+problem non-convex), reported as ``local optimum (sequential linearisation)`` and never as
+proven optimal.
 
 A solve cut short by ``time_limit`` (which bounds the whole solve, every cut round, MILP,
 refinement and linearisation step together) is reported as ``time limit`` (``interrupted``
@@ -54,6 +56,10 @@ from expert.spec import BuiltModel, Decoded
 from limetime_env import Route
 from limetime_env._validate import json_ready
 from limetime_env.windows import check_windows
+
+UNCERTIFIED = "optimal for the map model (not certified)"
+"""Status of a map plan whose certificate is missing (the bound model stopped or failed):
+proven for the model's cells only, so not called ``optimal``."""
 
 
 def _solver_kwargs(solver: SolverOptions) -> dict[str, Any]:
@@ -135,6 +141,7 @@ def solve_exact_problem(problem: Problem, solver: SolverOptions) -> Plan:
     extra = dict(problem.extra)
     tol = float(extra.get("arrival_tol", ARRIVAL_TOL))
     length = extra.get("max_interval_length")
+    mesh_tol = extra.get("discretisation_tol")
     common: dict[str, Any] = {
         "comfort": problem.comfort,
         "deadline": problem.deadline,
@@ -152,7 +159,13 @@ def solve_exact_problem(problem: Problem, solver: SolverOptions) -> Plan:
     try:
         if is_closed_form(problem.vehicle):
             res = solve_mesh(  # the mesh: max_interval_length (expert.discretisation)
-                problem.route, problem.vehicle, problem.efficiency_map, length, **common, **kw
+                problem.route,
+                problem.vehicle,
+                problem.efficiency_map,
+                length,
+                tol_pct=mesh_tol,
+                **common,
+                **kw,
             )
             limit = solver.time_limit
             left = None if limit is None else limit - (time.perf_counter() - t0)
@@ -167,11 +180,19 @@ def solve_exact_problem(problem: Problem, solver: SolverOptions) -> Plan:
         else:
             kw.pop("mip_rel_gap")
             if problem.efficiency_map is not None:  # map cells in the linearisation
+                if mesh_tol is not None:
+                    raise ValueError(
+                        f"discretisation_tol {mesh_tol!r}: with an efficiency map the mesh "
+                        "is refined at regime changes, not to an estimate (no estimate with "
+                        "a map); drop --discretisation-tol or the map"
+                    )
                 res = solve_general_map(
                     problem.route, problem.vehicle, problem.efficiency_map, length, **common, **kw
                 )
             else:
-                res = solve_mesh(problem.route, problem.vehicle, None, length, **common, **kw)
+                res = solve_mesh(
+                    problem.route, problem.vehicle, None, length, tol_pct=mesh_tol, **common, **kw
+                )
     except SolveStopped as stop:
         raise NoSolutionError(_no_plan_message(problem, solver, stop)) from None
     # the plan carries the vehicle as given (its limits are what the replay reports against)
@@ -255,6 +276,8 @@ def to_plan(res: ExactResult, problem: Problem, solver: SolverOptions, seconds: 
     cert = res.notes.get("certificate")
     if cert is not None and status in ("optimal", "gap limit"):  # the truth's certificate
         status = certified_status(cert["certified_gap_pct"] / 100.0, solver.mip_rel_gap)
+    elif cell is not None and status == "optimal":  # the map model's optimum, not the truth's
+        status = UNCERTIFIED
     if "slp" in res.notes:  # general vehicles: a fixed point of the linearisation
         status = "local optimum (sequential linearisation)"
     if "stopped" in res.notes:  # cut short (time limit, interrupt): never optimal

@@ -105,6 +105,22 @@ def test_map_plan_bound_below_its_objective_and_status_states_the_gap():
     assert plan.status == certified_status(plan.certified_gap, 1e-4)
 
 
+def test_map_plan_without_a_certificate_is_not_called_optimal(monkeypatch):
+    """The map model's own optimum is no proof (its cells are not the true battery energy):
+    when the bound model gives no certificate the status says so."""
+    import expert.exact_plan as exact_plan
+
+    def no_bound(result, *args, **kwargs):
+        result.notes.update(certificate=None, certificate_note="bound model gave no bound")
+        return result
+
+    monkeypatch.setattr(exact_plan, "certify_result", no_bound)
+    route = Route.preset("thesis-5")
+    plan = expert.solve(route, formulation="exact", efficiency_map="thesis-table9")
+    assert plan.status == exact_plan.UNCERTIFIED and not plan.optimal
+    assert plan.lower_bound_J is None and plan.certified_gap is None
+
+
 def test_certified_status_words():
     assert certified_status(5e-5, 1e-4) == "optimal"
     assert certified_status(3e-4, 1e-4) == "feasible (certified gap 0.03 %)"

@@ -120,3 +120,34 @@ def test_cli_max_interval_length(capsys: pytest.CaptureFixture[str]) -> None:
     assert main([*base, "literature", "--max-interval-length", "adaptive"]) == 2
     err = capsys.readouterr().err.strip()
     assert "\n" not in err and "--formulation exact" in err
+
+
+def test_discretisation_tol_reaches_the_adaptive_mesh_only(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import expert.discretisation as disc
+
+    seen: dict[str, float] = {}
+
+    def fake_adaptive(route, vehicle, efficiency_map, *, tol_pct, **options):
+        seen["tol_pct"] = tol_pct
+        raise RuntimeError("stop here")
+
+    monkeypatch.setattr(disc, "solve_adaptive", fake_adaptive)
+    route = Route.preset("thesis-1")
+    with pytest.raises(RuntimeError, match="stop here"):
+        disc.solve_mesh(route, Vehicle.preset("thesis"), None, "adaptive", tol_pct=0.05)
+    assert seen["tol_pct"] == 0.05
+    with pytest.raises(RuntimeError, match="stop here"):
+        disc.solve_mesh(route, Vehicle.preset("thesis"), None, "adaptive")
+    assert seen["tol_pct"] == disc.DEFAULT_TOL_PCT
+    with pytest.raises(ValueError, match="only the adaptive mesh refines to a tolerance"):
+        disc.solve_mesh(route, Vehicle.preset("thesis"), None, 250.0, tol_pct=0.05)
+    argv = ["solve", "--route", "thesis-1", "--formulation", "exact"]
+    assert main([*argv, "--discretisation-tol", "0.05"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "discretisation_tol 0.05" in err[0], err
+    with pytest.raises(SystemExit) as exit_:
+        main([*argv, "--discretisation-tol", "-1"])
+    err = capsys.readouterr().err.strip()
+    assert exit_.value.code == 2 and "\n" not in err and "--discretisation-tol" in err
