@@ -105,7 +105,13 @@ def map_option(name: str) -> str | None:
 def _register_train(sub: Any) -> None:
     p = sub.add_parser("train", help="train an SB3 agent on LiMETIME-v0 into a run folder")
     p.add_argument("--algo", choices=ALGO_CHOICES, help="algorithm")
-    p.add_argument("--route", default="thesis-1", help="route name, JSON path, or 'random'")
+    p.add_argument(
+        "--route",
+        default="thesis-1",
+        help="route name, JSON path, 'random' (a new random route at every reset) or "
+        "'random-pool:COUNT[:SEED]' (COUNT random routes drawn once with SEED, default 0; "
+        "one picked at every reset)",
+    )
     p.add_argument(
         "--timesteps", type=positive_int, help="budget (default: n_timesteps of the YAML)"
     )
@@ -588,7 +594,11 @@ def _register_imitate(sub: Any) -> None:
         default="ppo",
         help="SB3 policy class to clone into (default: ppo)",
     )
-    p.add_argument("--route", default="thesis-1", help="route name or 'random'")
+    p.add_argument(
+        "--route",
+        default="thesis-1",
+        help="route name, 'random' or 'random-pool:COUNT[:SEED]' (see train --help)",
+    )
     env_options(p)
     p.add_argument(
         "--episodes", type=positive_int, default=20, help="expert demonstration episodes"

@@ -1,9 +1,14 @@
 """Environment construction for training and evaluation: one :class:`EnvConfig`, one rule.
 
 A route is named as everywhere in the project (:func:`limetime_env.resolve_route`: a preset such
-as ``thesis-1``, ``ttobench:<id>`` or a JSON file) or as ``random`` (``random:<seed>`` for a
+as ``thesis-1``, ``ttobench:<id>`` or a JSON file), as ``random`` (``random:<seed>`` for a
 fixed sampler seed): a :class:`RouteMixture` of the environment's ``RandomRouteSampler`` that
-draws a new route at every reset. ``--map none`` gives the literature energy (no map).
+draws a new route at every reset, or as ``random-pool:COUNT[:SEED]``: a
+:class:`~limetime_env.envs.sampler.RoutePool` of ``COUNT`` routes drawn once from the same
+mixture with a generator seeded ``SEED`` (default 0), one of them picked at every reset (a
+pick costs an index where a draw costs a route's construction and minimum running time; the
+native vector env prepares each pool route once). Every environment of a run gets the same
+pool. ``--map none`` gives the literature energy (no map).
 
 Vectorisation. :func:`make_vec` builds a ``DummyVecEnv`` unless told otherwise: an environment
 step is far cheaper than SubprocVecEnv's inter-process round trip, so the subprocesses cost
@@ -14,10 +19,11 @@ more than they parallelise; ``--vec-env subproc`` remains available for expensiv
 
 from __future__ import annotations
 
+import functools
 import inspect
 import time
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
@@ -30,8 +36,17 @@ from limetime_env.efficiency_map import EfficiencyMap
 from limetime_env.route import Route, resolve_route
 from limetime_env.vehicle import Vehicle
 
+if TYPE_CHECKING:
+    from limetime_env.envs.sampler import RoutePool
+
 RANDOM = "random"
 """Route name that selects the random-route sampler."""
+
+RANDOM_POOL = "random-pool"
+"""Route word that selects a pool of random routes, ``random-pool:COUNT[:SEED]``."""
+
+POOL_FORM = "random-pool:COUNT[:SEED] (COUNT >= 1 routes, SEED >= 0, e.g. random-pool:256:0)"
+"""The valid form of the pool word, for error messages."""
 
 VEC_ENV_CLASSES: dict[str, type[DummyVecEnv] | type[SubprocVecEnv]] = {
     "dummy": DummyVecEnv,
@@ -58,8 +73,40 @@ class EnvConfig:
 
     @property
     def is_random(self) -> bool:
-        """Whether the route is drawn at random at each reset."""
-        return self.route == RANDOM or self.route.startswith(RANDOM + ":")
+        """Whether the route is drawn at random at each reset (``random``, or a pool)."""
+        return self.route == RANDOM or self.route.startswith(RANDOM + ":") or self.is_pool
+
+    @property
+    def is_pool(self) -> bool:
+        """Whether the route is a pool of random routes (``random-pool:COUNT[:SEED]``)."""
+        return self.route == RANDOM_POOL or self.route.startswith(RANDOM_POOL + ":")
+
+    def pool_spec(self) -> tuple[int, int]:
+        """``(COUNT, SEED)`` of a ``random-pool:COUNT[:SEED]`` route (SEED 0 when left out).
+
+        Raises:
+            UsageError: Not of that form (naming the value and the valid form).
+        """
+        parts = self.route.split(":")
+        ok = parts[0] == RANDOM_POOL and len(parts) in (2, 3)
+        ok = ok and all(p.isascii() and p.isdigit() for p in parts[1:]) and int(parts[1]) >= 1
+        if not ok:
+            raise UsageError(f"route {self.route!r} must read {POOL_FORM}")
+        return int(parts[1]), int(parts[2]) if len(parts) == 3 else 0
+
+    def pool(self) -> RoutePool:
+        """The pool of a ``random-pool:COUNT[:SEED]`` route: ``COUNT`` routes of the
+        :class:`RouteMixture` drawn for the configured vehicle by a generator seeded ``SEED``
+        (the same routes every time: built once per process, :func:`random_pool`)."""
+        count, seed = self.pool_spec()
+        return random_pool(count, seed, self.vehicle)
+
+    def source(self, seed: int | None = None) -> Route | RouteMixture | RoutePool:
+        """What the environment's ``route`` argument gets: the fixed route, the pool, or the
+        sampler (``seed`` as in :meth:`sampler`)."""
+        if self.is_pool:
+            return self.pool()
+        return self.sampler(seed) if self.is_random else self.route_obj()
 
     def vehicle_obj(self) -> Vehicle:
         """The :class:`Vehicle`."""
@@ -77,9 +124,10 @@ class EnvConfig:
 
     def sampler(self, seed: int | None = None) -> RouteMixture:
         """The random-route sampler (``random:<seed>`` fixes its seed; else ``seed``, and
-        ``None`` draws from the environment's ``np_random``)."""
+        ``None`` draws from the environment's ``np_random``); for a pool, the mixture its
+        routes come from (``seed`` as for ``random``: evaluation routes are drawn fresh)."""
         _, _, text = self.route.partition(":")
-        return RouteMixture(seed=int(text) if text else seed)
+        return RouteMixture(seed=int(text) if text and not self.is_pool else seed)
 
     def with_route(self, route: str) -> EnvConfig:
         """The same config on another route."""
@@ -89,9 +137,9 @@ class EnvConfig:
         """A single environment (``route`` overrides the configured one)."""
         import limetime_env.envs  # noqa: F401  (registers LiMETIME-v0)
 
-        source: Route | RouteMixture | None = route
+        source: Route | RouteMixture | RoutePool | None = route
         if source is None:
-            source = self.sampler(seed) if self.is_random else self.route_obj()
+            source = self.source(seed)
         env = gym.make(
             ENV_ID,
             route=source,
@@ -110,12 +158,15 @@ class EnvConfig:
         work, with a message that names it.
 
         Raises:
-            UsageError: Unknown ``env_kwargs`` key, unparsable ``random:<seed>``, or a value
-                the environment refuses (named by ``option``).
+            UsageError: Unknown ``env_kwargs`` key, unparsable ``random:<seed>`` or
+                ``random-pool:COUNT[:SEED]``, or a value the environment refuses (named by
+                ``option``).
             ValueError: Unknown route, vehicle or map (their own messages).
         """
         check_env_kwargs(self.env_kwargs, option)
-        if self.is_random:
+        if self.is_pool:
+            self.pool_spec()
+        elif self.is_random:
             _, _, text = self.route.partition(":")
             if text and not text.isdigit():
                 raise UsageError(
@@ -139,6 +190,17 @@ class EnvConfig:
             "efficiency_map": self.efficiency_map,
             "env_kwargs": dict(self.env_kwargs),
         }
+
+
+@functools.lru_cache(maxsize=8)
+def random_pool(count: int, seed: int, vehicle: str) -> RoutePool:
+    """``count`` routes of :class:`RouteMixture` drawn once for vehicle preset ``vehicle`` by
+    a generator seeded ``seed``, as a :class:`~limetime_env.envs.sampler.RoutePool` that
+    draws from the environment's generator (cached: every environment of a run, and the
+    check before it, share one pool)."""
+    from limetime_env.envs.sampler import RoutePool
+
+    return RoutePool.draw(RouteMixture(), count, seed, vehicle=Vehicle.preset(vehicle))
 
 
 _SET_BY_CONFIG = ("route", "vehicle", "efficiency_map")

@@ -24,10 +24,12 @@ arrays in Gymnasium's vector layout, is :attr:`NativeVecEnv.vector_info`.
 
 Coverage. The native env covers what :class:`LiMETIMEVectorEnv` covers (its docstring: one
 fixed route or a route per environment drawn at every reset — ``--route random``'s sampler, as
-each ``DummyVecEnv`` environment draws it for the same seed — closed-form vehicles such as
-``thesis``, with or without a map, the reward weights, lookahead and interval-length
-arguments). :func:`check_native` refuses anything else
-with one line naming what is not covered, as do the per-environment wrappers of the
+each ``DummyVecEnv`` environment draws it for the same seed, or ``--route
+random-pool:COUNT[:SEED]``'s pool, each route prepared once — journeys with stops and timing
+points, closed-form vehicles such as ``thesis`` (with their acceleration limits), with or
+without a map, the reward weights, lookahead, interval-length and journey arguments).
+:func:`check_native` refuses anything else with one line naming what is not covered, as do
+the per-environment wrappers of the
 hyperparameters ``incremental_action``, ``time_pressure`` and ``route_preview``; nothing falls
 back to ``DummyVecEnv`` silently.
 
@@ -80,8 +82,9 @@ EPISODE_INFO_KEYS = ("arrived", "stalled", "arrival_time", "lateness", "battery_
 
 NATIVE_COVERAGE = (
     "one fixed route (a preset, ttobench:<id> or a route file) or a route per environment "
-    "drawn at every reset (--route random, a RoutePool), routes without stops or timing "
-    "points, and vehicles with the closed form (no Davis r1, no power limit: 'thesis'), with "
+    "drawn at every reset (--route random, or random-pool:COUNT[:SEED] for a pool of random "
+    "routes prepared once), journeys with stops and timing points, and vehicles with the "
+    "closed form (no Davis r1, no power limit: 'thesis'), acceleration limits included, with "
     "or without a map"
 )
 """What :class:`~limetime_env.envs.vector.LiMETIMEVectorEnv` covers, for the refusal of
@@ -91,7 +94,7 @@ UNCOVERED_HYPERPARAMS = ("incremental_action", "time_pressure", "route_preview")
 """Hyperparameters that wrap each single environment (``agents.wrappers``, ``agents.features``)
 and that the native vector environment does not apply."""
 
-_NONE_AS_NAN = frozenset({"efficiency", "arrival_time"})
+_NONE_AS_NAN = frozenset({"efficiency", "arrival_time", "at_stop"})
 """Vector-info keys holding NaN where the single env reports ``None``."""
 
 _PAIRS = frozenset({"torque", "rpm"})
@@ -264,6 +267,8 @@ def _values(key: str, values: Any, count: int) -> list[Any]:
     items = values.tolist()
     if key in _PAIRS:
         return [tuple(x) for x in items]
+    if key == "at_stop":  # a stop index
+        return [None if math.isnan(x) else int(x) for x in items]
     if key in _NONE_AS_NAN:
         return [None if isinstance(x, float) and math.isnan(x) else x for x in items]
     return items
@@ -321,7 +326,7 @@ def _vector_env(config: EnvConfig, n_envs: int) -> VectorEnv:
 
     what = f"route {config.route!r}, vehicle {config.vehicle!r}"
     try:
-        source: Any = config.sampler() if config.is_random else config.route_obj()
+        source: Any = config.source()
         return LiMETIMEVectorEnv(
             n_envs,
             route=source,

@@ -90,6 +90,10 @@ SAMPLER_WINDOW = 10
 """Vector steps per timed window of the ``drawn at every reset`` row (one window per round)."""
 
 
+JOURNEY = "ttobench:CH_StGallen_Wil_Journey_01"
+"""The route of the ``journey`` row: 394 intervals, a stop at 15 km, three timing points."""
+
+
 def driving_profiles(k: int, n: int, u_max: float, rng: np.random.Generator) -> np.ndarray:
     """K random trips of N intervals [N]: 4 intervals of 60–100 % traction, cruising at
     0–12 %, the last 3 braking at 10–35 % (no profile stalls on thesis route 1)."""
@@ -115,6 +119,8 @@ def vector_env_rows(rounds: int, baseline: float) -> bool:
       route (and its minimum running time) at every autoreset, as the single env draws them;
       one window of :data:`SAMPLER_WINDOW` steps per round (no target: the draws, about 1 ms
       each plus the route's preparation, set the pace).
+    * ``vector N=1024, journey``: the same on :data:`JOURNEY` (a stop with dwell and three
+      passing windows, the journey observation entries; thesis vehicle and map), no target.
     * ``simulate_batch K=1024`` and ``simulate (scalar)``: exact replay of random force
       profiles (:func:`driving_profiles`) on the same route and map, intervals per second —
       the batched simulator against 64 calls of the scalar one (no target).
@@ -149,10 +155,11 @@ def vector_env_rows(rounds: int, baseline: float) -> bool:
     pool = RoutePool.draw(sampler, POOL_SIZE, seed=0, vehicle=vehicle)
     pooled = gym.make_vec("LiMETIME-v0", num_envs=n, route=pool, **kwargs)
     drawn = gym.make_vec("LiMETIME-v0", num_envs=n, route=sampler, **kwargs)
-    best = {"vector": 0.0, "pool": 0.0, "sampler": 0.0, "batch": 0.0, "scalar": 0.0}
-    episodes = dict.fromkeys(("vector", "pool", "sampler"), 0)
+    journey = gym.make_vec("LiMETIME-v0", num_envs=n, route=JOURNEY, **kwargs)
+    best = dict.fromkeys(("vector", "pool", "sampler", "journey", "batch", "scalar"), 0.0)
+    episodes = dict.fromkeys(("vector", "pool", "sampler", "journey"), 0)
     steps = dict.fromkeys(episodes, 0)
-    vectors = {"vector": envs, "pool": pooled, "sampler": drawn}
+    vectors = {"vector": envs, "pool": pooled, "sampler": drawn, "journey": journey}
     for env in vectors.values():
         env.reset(seed=0)
         for a in actions[:SAMPLER_WINDOW] if env is drawn else actions:  # warm up; episodes
@@ -187,6 +194,7 @@ def vector_env_rows(rounds: int, baseline: float) -> bool:
         (f"LiMETIME-v0 vector N={n}", best["vector"], length["vector"], verdict(best["vector"])),
         (f"vector N={n}, random routes", best["pool"], length["pool"], verdict(best["pool"])),
         (f"vector N={n}, sampler every reset", best["sampler"], length["sampler"], ""),
+        (f"vector N={n}, journey", best["journey"], length["journey"], ""),
         (f"simulate_batch K={n}", best["batch"], "", ""),
         ("simulate (scalar)", best["scalar"], "", ""),
     )
@@ -197,7 +205,7 @@ def vector_env_rows(rounds: int, baseline: float) -> bool:
         f"vector rows: interval-steps/s over {n} trains, best of {rounds * VECTOR_WINDOWS} "
         f"windows of {VECTOR_WINDOW} steps (sampler row: {rounds} of {SAMPLER_WINDOW}), target "
         f">= {VECTOR_TARGET:,}/s; random routes: a pool of {POOL_SIZE} drawn by "
-        f"RandomRouteSampler(); simulate rows: intervals/s, best of {rounds}"
+        f"RandomRouteSampler(); journey: {JOURNEY}; simulate rows: intervals/s, best of {rounds}"
     )
     return passed
 

@@ -8,7 +8,8 @@ entry-point plugins), so both ``import limetime_env; gym.make("LiMETIME-v0")`` a
 
 from limetime_env.efficiency_map import EfficiencyMap
 from limetime_env.envs.registration import ENV_ID, register_envs
-from limetime_env.route import Route, Segment, TimingPoint, resolve_route
+from limetime_env.journey import TimingPoint
+from limetime_env.route import Route, Segment, resolve_route
 from limetime_env.simulator import Trajectory, simulate
 from limetime_env.vehicle import Vehicle
 

@@ -74,7 +74,7 @@ def _replay(env: LiMETIMEEnv, forces: np.ndarray) -> tuple[float, dict[str, floa
 
 
 def info_terms() -> tuple[str, ...]:
-    from limetime_env.envs.rules import REWARD_TERMS
+    from limetime_env.envs.costs import REWARD_TERMS
 
     return REWARD_TERMS
 

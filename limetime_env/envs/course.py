@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -81,8 +82,9 @@ def check_deadline(route: Route, vehicle: Vehicle, t_min: float | None = None) -
 @dataclass(frozen=True)
 class CourseArrays:
     """The per-interval data of a :class:`Course` as read-only float arrays, one entry per
-    interval (``positions``: per node; ``table``: the static observation table), so that the
-    data of many trains' intervals is one fancy index ``arrays.c0[i]`` away."""
+    interval (``positions``, ``next_windows``, ``next_positions``: per node; ``table``: the
+    static observation table), so that the data of many trains' intervals is one fancy index
+    ``arrays.c0[i]`` away."""
 
     c0: np.ndarray
     c2: np.ndarray
@@ -97,15 +99,31 @@ class CourseArrays:
     table: np.ndarray
     windows: np.ndarray
     bound_codes: np.ndarray
+    stop_at: np.ndarray
+    has_point: np.ndarray
+    next_windows: np.ndarray
+    next_positions: np.ndarray
 
     @classmethod
     def of(cls, course: Course) -> CourseArrays:
         """The arrays of ``course`` (its own numbers, as float64; the table as float32, the
-        intervention codes as integers)."""
-        dtypes = {"table": np.float32, "bound_codes": np.intp}
+        intervention codes and stop indices as integers, ``has_point`` as bools). The journey
+        data is given for every route: ``stop_at`` −1, ``has_point`` ``False`` where the
+        course has none, ``next_windows`` ``(−inf, inf)`` where it has no journey entries."""
+        dtypes: dict[str, Any] = {"table": np.float32, "bound_codes": np.intp}
+        dtypes |= {"stop_at": np.intp, "has_point": np.bool_}
+        n = course.n
+        defaults = {
+            "stop_at": (-1,) * n,
+            "has_point": (False,) * n,
+            "next_windows": ((-math.inf, math.inf),) * (n + 1),
+        }
         values = {}
         for name in cls.__dataclass_fields__:
-            arr = np.array(getattr(course, name), dtype=dtypes.get(name, float))
+            value = getattr(course, name)
+            arr = np.array(
+                defaults[name] if value is None else value, dtype=dtypes.get(name, float)
+            )
             arr.setflags(write=False)
             values[name] = arr
         return cls(**values)

@@ -14,6 +14,8 @@ from gymnasium import spaces
 from limetime_env.efficiency_map import EfficiencyMap
 from limetime_env.envs import config, observation, rendering, rules
 from limetime_env.envs.config import RESET_OPTIONS
+from limetime_env.envs.costs import REWARD_TERMS, costs, efficiency, weigh, window_cost
+from limetime_env.envs.costs import reward_weights as _reward_weights
 from limetime_env.envs.course import Course, RouteLike, prepare_course
 from limetime_env.envs.observation import write_dynamic, write_journey, write_position
 from limetime_env.envs.rules import (
@@ -21,14 +23,10 @@ from limetime_env.envs.rules import (
     SPEED_TOL,
     ForceEnvelope,
     action_to_force,
-    costs,
     departure,
-    efficiency,
     protect,
     stop_outcome,
     terminate,
-    weigh,
-    window_cost,
 )
 from limetime_env.envs.sampler import RandomRouteSampler
 from limetime_env.route import Route, resolve_route
@@ -173,7 +171,7 @@ class LiMETIMEEnv(gym.Env[np.ndarray, np.ndarray]):
     ## Reward
 
     ``r = −Σ_k w_k c_k`` over the named costs ``c_k`` (weights: ``reward_weights``, defaults
-    :data:`~limetime_env.envs.rules.DEFAULT_REWARD_WEIGHTS`); ``info["rewards"]`` holds each
+    :data:`~limetime_env.envs.costs.DEFAULT_REWARD_WEIGHTS`); ``info["rewards"]`` holds each
     weighted term ``−w_k c_k`` (their sum is the reward), ``info["costs"]`` the raw ``c_k``.
 
     | Term         | Cost c_k                                              | Unit   | w_k |
@@ -292,7 +290,7 @@ class LiMETIMEEnv(gym.Env[np.ndarray, np.ndarray]):
         self.render_mode = render_mode
         self.vehicle = config.resolve_vehicle(vehicle)
         self.efficiency_map = config.resolve_efficiency_map(efficiency_map, self.vehicle)
-        self.reward_weights = rules.reward_weights(reward_weights)
+        self.reward_weights = _reward_weights(reward_weights)
         self.lookahead = config.count("lookahead", lookahead, minimum=0)
         self.max_interval_length = config.interval_length(max_interval_length)
         self.acceleration_limits = config.flag("acceleration_limits", acceleration_limits)
@@ -306,7 +304,7 @@ class LiMETIMEEnv(gym.Env[np.ndarray, np.ndarray]):
         self._envelope = ForceEnvelope.of(self.vehicle)
         self._comfort_weight = self.vehicle.comfort_weight
         self._v_max = self.vehicle.max_speed
-        self._weights = tuple(self.reward_weights[k] for k in rules.REWARD_TERMS)
+        self._weights = tuple(self.reward_weights[k] for k in REWARD_TERMS)
         low, high = observation.bounds(self.lookahead, self.journey_observation)
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, (1,), dtype=np.float32)

@@ -16,23 +16,39 @@ from limetime_env import batch
 from limetime_env.efficiency_map import EfficiencyMap
 from limetime_env.envs import config, rules
 from limetime_env.envs.config import RESET_OPTIONS
-from limetime_env.envs.course import Course, CourseArrays, RouteLike, prepare_course
-from limetime_env.envs.limetime_env import COURSE_CACHE_SIZE
-from limetime_env.envs.observation import bounds, features, write_dynamic, write_position
-from limetime_env.envs.rules import (
+from limetime_env.envs.costs import (
+    JOURNEY_INFO,
+    REWARD_TERMS,
     SHARED_INFO,
-    SPEED_TOL,
     STEP_INFO,
-    ForceEnvelope,
-    action_to_force,
     costs,
     efficiency,
-    protect,
-    terminate,
     weigh,
+    window_cost,
+)
+from limetime_env.envs.costs import reward_weights as _reward_weights
+from limetime_env.envs.course import Course, CourseArrays, RouteLike, prepare_course
+from limetime_env.envs.limetime_env import COURSE_CACHE_SIZE
+from limetime_env.envs.observation import (
+    EARLIEST,
+    JOURNEY_FEATURES,
+    LATEST,
+    bounds,
+    features,
+    write_dynamic,
+    write_position,
+)
+from limetime_env.envs.rules import (
+    SPEED_TOL,
+    ForceEnvelope,
+    action_to_force,
+    departure,
+    protect,
+    stop_outcome,
+    terminate,
 )
 from limetime_env.envs.sampler import RandomRouteSampler, RoutePool
-from limetime_env.route import Route
+from limetime_env.route import Route, resolve_route
 from limetime_env.vehicle import Vehicle
 
 __all__ = [
@@ -47,8 +63,8 @@ __all__ = [
 
 INTERVENTION_KINDS = np.array(rules.INTERVENTION_KINDS)
 """``info["intervention_kind"]`` by intervention code (:data:`limetime_env.envs.rules.KEEP`
-… :data:`~limetime_env.envs.rules.FULL_BRAKING`): 0 none, 1 speed limit, 2 stop, 3 full
-brake."""
+… :data:`~limetime_env.envs.rules.ACCELERATION_LIMIT`): 0 none, 1 speed limit, 2 stop, 3 full
+brake, 4 acceleration limit."""
 
 STATE = ("interval", "E", "v", "t", "u_prev", "has_prev", "battery", "wheel", "steps")
 """Rows of the stacked state array (float64, one column per train): node index, kinetic
@@ -59,14 +75,15 @@ INTERVAL, ENERGY, SPEED, TIME, FORCE, HAS_FORCE, BATTERY, WHEEL, STEPS = range(l
 
 
 class LiMETIMEVectorEnv(VectorEnv):
-    """``num_envs`` independent LiMETIME-v0 trains on one route, stepped together with numpy.
+    """``num_envs`` independent LiMETIME-v0 trains, stepped together with numpy.
 
     ## Description
 
     The same Markov decision process as :class:`~limetime_env.envs.limetime_env.LiMETIMEEnv`
     (its docstring is the specification: observation table, action → force, train
-    protection, stall and final-stop rules, reward terms and weights), evaluated for all
-    trains at once: the same rules (:mod:`limetime_env.envs.rules`, given arrays) around the
+    protection, stall and final-stop rules, stops with dwell and missed stops, passing
+    windows, acceleration limits, reward terms and weights), evaluated for all trains at
+    once: the same rules (:mod:`limetime_env.envs.rules`, given arrays) around the
     batched closed form of :mod:`limetime_env.batch`. Step by step
     it equals ``gymnasium.vector.SyncVectorEnv`` over ``num_envs`` single environments with
     ``autoreset_mode=NEXT_STEP`` (tested: observations, rewards, terminations, truncations
@@ -76,7 +93,8 @@ class LiMETIMEVectorEnv(VectorEnv):
     ## Spaces
 
     ``single_observation_space`` and ``single_action_space`` are those of the single
-    environment (``Box`` of ``12 + 2k`` float32 entries; ``Box(-1, 1, (1,), float32)``);
+    environment (``Box`` of ``12 + 2k`` float32 entries, ``17 + 2k`` with the journey entries;
+    ``Box(-1, 1, (1,), float32)``);
     ``observation_space`` and ``action_space`` are their batches, shape ``(num_envs, ·)``.
     Actions may also be given with shape ``(num_envs,)``. Out-of-range actions are clipped;
     NaN or infinite actions raise ``ValueError`` naming the environment and the value.
@@ -101,7 +119,11 @@ class LiMETIMEVectorEnv(VectorEnv):
     out (their values there are unspecified). Differences in form, not in value: ``torque``
     and ``rpm`` are ``(num_envs, 2)`` float arrays (min, max) instead of tuples,
     ``intervention_kind`` is a string array, and where the single env reports ``None``
-    (``efficiency`` when coasting, ``arrival_time`` before arrival) the array holds NaN.
+    (``efficiency`` when coasting, ``arrival_time`` before arrival, ``at_stop`` away from a
+    stop) the array holds NaN. The journey keys (``at_stop``, ``dwell``, ``missed_stop``:
+    :data:`~limetime_env.envs.costs.JOURNEY_INFO`) are reported for the trains whose route
+    has a stop or timing point, as the single env reports them; they are absent when no
+    route of the environment has one.
     The masks and the state entries (``E``, ``v``, ``t``, ``u``, ``battery_energy``,
     ``wheel_energy``: views of the environment's state) are read-only arrays.
 
@@ -116,20 +138,22 @@ class LiMETIMEVectorEnv(VectorEnv):
 
     ## Episode End
 
-    As the single env: termination on arrival or stall; truncation only after
+    As the single env: termination on arrival, stall or a missed stop (resting at a stop
+    does not end an episode); truncation only after
     ``max_episode_steps`` steps of an episode when it is given (what ``TimeLimit`` adds to a
     single env).
 
     ## Arguments
 
     ``num_envs`` and ``max_episode_steps``, then the single env's ``route``, ``vehicle``,
-    ``efficiency_map``, ``reward_weights``, ``lookahead``, ``max_interval_length``. Supported:
-    one fixed route (preset, ``ttobench:``, :class:`Route`, JSON path) and vehicles with the
-    closed form (no linear resistance ``r1``, no power limit — the thesis vehicle), with or
-    without a map. A route sampler raises ``NotImplementedError``: routes of different
-    lengths would need padded per-train tables, and the sampler's deadline (a minimum
-    running time per route) would dominate anyway, so batching would gain nothing over
-    ``vectorization_mode="sync"``. Other vehicles raise ``ValueError`` naming the field.
+    ``efficiency_map``, ``reward_weights``, ``lookahead``, ``max_interval_length`` and its
+    keywords ``journey_observation``, ``acceleration_limits``, ``train_length`` (same
+    defaults). Supported: one fixed route (preset, ``ttobench:``, :class:`Route`, JSON path),
+    a :class:`~limetime_env.envs.sampler.RoutePool` (each route prepared once, a route per
+    train: :class:`CourseStack`) or another sampler (a new route prepared at every reset),
+    journeys among them (stops, timing points), and vehicles with the closed form (no
+    linear resistance ``r1``, no power limit — the thesis vehicle), with their acceleration
+    limits, with or without a map. Other vehicles raise ``ValueError`` naming the field.
     Rendering is not offered (``render_mode`` must be None). Note that ``gym.make_vec``
     picks this class whenever no ``vectorization_mode`` is given.
 
@@ -160,6 +184,10 @@ class LiMETIMEVectorEnv(VectorEnv):
         max_interval_length: float | None = None,
         render_mode: str | None = None,
         max_episode_steps: int | None = None,
+        *,
+        journey_observation: bool | None = None,
+        acceleration_limits: bool = True,
+        train_length: bool = True,
     ) -> None:
         self.num_envs = config.count("num_envs", num_envs, minimum=1)
         if render_mode is not None:
@@ -175,9 +203,15 @@ class LiMETIMEVectorEnv(VectorEnv):
         self.vehicle = config.resolve_vehicle(vehicle)
         batch.check_closed_form(self.vehicle)
         self.efficiency_map = config.resolve_efficiency_map(efficiency_map, self.vehicle)
-        self.reward_weights = rules.reward_weights(reward_weights)
+        self.reward_weights = _reward_weights(reward_weights)
         self.lookahead = config.count("lookahead", lookahead, minimum=0)
         self.max_interval_length = config.interval_length(max_interval_length)
+        self.acceleration_limits = config.flag("acceleration_limits", acceleration_limits)
+        self.train_length = config.flag("train_length", train_length)
+        is_sampler = callable(route) and not isinstance(route, Route | str | Path)
+        if journey_observation is None:  # the single env's default
+            journey_observation = not is_sampler and resolve_route(route).has_windows
+        self.journey_observation = config.flag("journey_observation", journey_observation)
         # One fixed route (self.course), or a route per train drawn at every reset from a
         # RoutePool (each route prepared once, here) or another sampler (self._sampler).
         self.course: Course | None = None
@@ -186,8 +220,8 @@ class LiMETIMEVectorEnv(VectorEnv):
         self._trains: TrainCourses | None = None
         self._option_slots: dict[Any, int] = {}
         self._option_courses: dict[Any, Course] = {}
-        if callable(route) and not isinstance(route, Route | str | Path):
-            self._sampler = route
+        if is_sampler:
+            self._sampler = route  # type: ignore[assignment]
             self._rngs: list[np.random.Generator | None] = [None] * self.num_envs
             if isinstance(route, RoutePool):
                 self._pool = route
@@ -196,16 +230,19 @@ class LiMETIMEVectorEnv(VectorEnv):
         else:
             self.course = self._prepare(route)
             self._arrays = self.course.arrays
+        self._journey = self.course is not None and self.course.has_point is not None
         self._energy = batch.BatchEnergy(self.vehicle, self.efficiency_map)
         self._envelope = ForceEnvelope.of(self.vehicle)
         self._comfort_weight = self.vehicle.comfort_weight
-        self._weights = tuple(self.reward_weights[k] for k in rules.REWARD_TERMS)
-        low, high = bounds(self.lookahead)
+        self._weights = tuple(self.reward_weights[k] for k in REWARD_TERMS)
+        low, high = bounds(self.lookahead, self.journey_observation)
         self.single_observation_space = spaces.Box(low, high, dtype=np.float32)
         self.single_action_space = spaces.Box(-1.0, 1.0, (1,), dtype=np.float32)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
-        self.observation_names = tuple(f.name for f in features(self.lookahead))
+        self.observation_names = tuple(
+            f.name for f in features(self.lookahead, self.journey_observation)
+        )
         n = self.num_envs
         self._state = np.zeros((len(STATE), n))
         # Autoresets, like a single env's reset() without options, start from the default.
@@ -220,7 +257,7 @@ class LiMETIMEVectorEnv(VectorEnv):
         self._no_kind_names = _frozen(INTERVENTION_KINDS[np.zeros(n, dtype=np.intp)])
         self._all_masks = {f"_{k}": self._all for k in (*SHARED_INFO, *STEP_INFO)}
         self._all_masks |= {"_rewards": self._all, "_costs": self._all}
-        self._term_masks = {f"_{k}": self._all for k in rules.REWARD_TERMS}
+        self._term_masks = {f"_{k}": self._all for k in REWARD_TERMS}
 
     # ------------------------------------------------------------------ gymnasium API
     def reset(
@@ -323,13 +360,26 @@ class LiMETIMEVectorEnv(VectorEnv):
         mo = batch.linear_motion(E0, u, c0, A.c2[i], c.m_rho, ds, eta=eta, phi_ds=ph)
         E1, v1, dist = mo.E1, mo.v1, mo.distance
         wheel, battery = self._energy.constant_force(u, E0, E1, mo.b, eta, dist)
-        done, stalled, arrived = terminate(c, i, mo.stalled, dist)
         t1 = t0 + np.where(mo.dt < np.inf, mo.dt, 0.0)
+        journey = self._journey if view is None else view.stack.any_points
+        if journey:
+            # Journeys: rest and dwell at a stop, or a missed stop (rule 5); a point's windows.
+            stalled, E1, v1, dist, t1, missed, window, at_stop, dwell, passing = self._stops(
+                c, i, mo, u, t1
+            )
+            done, stalled, arrived = terminate(c, i, stalled, dist, missed)
+            passing &= ~stalled
+            if passing.any():
+                k = np.flatnonzero(passing)
+                window[k] = window_cost(c, i[k], t1[k], t1[k])
+        else:
+            done, stalled, arrived = terminate(c, i, mo.stalled, dist)
+            missed, window = False, 0.0
         s1 = A.positions[i] + dist
         # Costs and rewards.
         cost = costs(
             c, i, u, u_req, code, u_prev, self._comfort_weight, battery, dist, E1, v1, t1, s1,
-            stalled, done,
+            stalled, done, window, missed,
         )  # fmt: skip
         rewards, reward = weigh(cost, self._weights)
         # The new state (one stacked array; see STATE).
@@ -391,9 +441,60 @@ class LiMETIMEVectorEnv(VectorEnv):
             "costs": cost | term_masks,
         }
         info |= masks
+        if journey:
+            # The journey keys, for the trains whose route has a point (as the single env).
+            on = self._all if view is None else view.points
+            if any_reset:
+                on = on & ~resetting
+            on = _frozen(on.copy()) if on is not self._all else on
+            values = (at_stop, dwell, missed if type(missed) is np.ndarray else self._false)
+            info |= dict(zip(JOURNEY_INFO, values, strict=True))
+            info |= {f"_{k}": on for k in JOURNEY_INFO}
         if any_reset:
             info |= self._reset_only_info(resetting)
         return obs.copy(), reward, done, truncated, info
+
+    def _stops(self, c: Any, i: np.ndarray, mo: batch.Motion, u: np.ndarray, t1: np.ndarray) -> Any:
+        """The journey rules of a step for the trains that reach a stop or timing point
+        (the single env's rule 5): :func:`~limetime_env.envs.rules.stop_outcome` at a stop;
+        a train at rest there has ``E = 0``, covered the whole interval and leaves at
+        :func:`~limetime_env.envs.rules.departure`, its windows priced by
+        :func:`~limetime_env.envs.costs.window_cost`.
+
+        Returns:
+            ``(stalled, E1, v1, distance, t1, missed, window, at_stop, dwell, passing)``: the
+            step's results after the stops, whether a stop was missed, the seconds outside a
+            stop's windows, the stop index (NaN where none) and dwell [s] of the trains at
+            rest, and which trains reached a timing point (its window is priced after
+            :func:`~limetime_env.envs.rules.terminate`, where the train did not stall).
+        """
+        A = c.arrays
+        n = self.num_envs
+        stalled, E1, v1, dist = mo.stalled, mo.E1, mo.v1, mo.distance
+        missed: Any = self._false
+        window, dwell, at_stop = np.zeros(n), np.zeros(n), np.full(n, np.nan)
+        has = A.has_point[i]
+        if not has.any():
+            return stalled, E1, v1, dist, t1, missed, window, at_stop, dwell, has
+        stop = A.stop_at[i]
+        at = has & (stop >= 0)
+        if at.any():
+            k = np.flatnonzero(at)
+            rested, miss = stop_outcome(c, i[k], stalled[k], dist[k], E1[k], u[k], v1[k])
+            missed = np.zeros(n, dtype=bool)
+            missed[k] = miss
+            r = k[rested & (mo.dt[k] < np.inf)]
+            if r.size:
+                ir = i[r]
+                stalled, E1, v1, dist = stalled.copy(), E1.copy(), v1.copy(), dist.copy()
+                stalled[r], E1[r], v1[r], dist[r] = False, 0.0, 0.0, A.lengths[ir]
+                arrival = t1[r]
+                leave = departure(c, ir, arrival)
+                window[r] = window_cost(c, ir, arrival, leave)
+                at_stop[r] = stop[r]
+                dwell[r] = leave - arrival
+                t1[r] = leave
+        return stalled, E1, v1, dist, t1, missed, window, at_stop, dwell, has & ~at
 
     # ------------------------------------------------------------------ helpers
     def _actions(self, actions: Any, ignore: np.ndarray | None = None) -> np.ndarray:
@@ -483,28 +584,19 @@ class LiMETIMEVectorEnv(VectorEnv):
         return (self.course.route,) * self.num_envs
 
     def _prepare(self, route: RouteLike, t_min: float | None = None) -> Course:
-        """The course of ``route``, prepared as the single env prepares it (train length and
-        acceleration limits on, as its defaults). Routes with stops or timing points are
-        refused: the vector step has no stops, dwells or windows yet."""
-        course = prepare_course(
+        """The course of ``route``, prepared as the single env prepares it (same train
+        length, acceleration limits and journey entries)."""
+        return prepare_course(
             route,
             self.vehicle,
             self.efficiency_map,
             self.lookahead,
             self.max_interval_length,
             t_min,
-            train_length=True,
-            acceleration_limits=True,
+            train_length=self.train_length,
+            acceleration_limits=self.acceleration_limits,
+            journey=self.journey_observation,
         )
-        if course.route.has_windows:
-            raise NotImplementedError(
-                f"route {course.route.name!r} has {len(course.route.stops)} stop(s) and "
-                f"{len(course.route.timing_points)} timing point(s); the native vector "
-                "environment does not drive journeys yet: use the single env "
-                "(gym.make('LiMETIME-v0', route=...)) or gym.make_vec(..., "
-                "vectorization_mode='sync')"
-            )
-        return course
 
     def _rng(self, train: int) -> np.random.Generator:
         """Train ``train``'s generator: its single env's ``np_random`` (unseeded: random)."""
@@ -624,9 +716,19 @@ class LiMETIMEVectorEnv(VectorEnv):
             c.trip_time,
             self._envelope,
         )
+        if self.journey_observation:
+            base = obs.shape[1] - len(JOURNEY_FEATURES)
+            windows = (self._arrays if view is None else view.arrays).next_windows[rows]
+            t = state[TIME]
+            obs[:, base + EARLIEST] = np.clip((windows[:, 0] - t) / c.trip_time, -1.0, 1.0)
+            obs[:, base + LATEST] = np.clip((windows[:, 1] - t) / c.trip_time, -1.0, 1.0)
         if stalled is not None and s1 is not None and stalled.any():
             trains = np.flatnonzero(stalled)
-            write_position(obs, s1, c.length if view is None else c.length[trains], trains)
+            length = c.length if view is None else c.length[trains]
+            write_position(obs, s1, length, trains)
+            if self.journey_observation:  # the next point's distance from where it stopped
+                ahead = (self._arrays if view is None else view.arrays).next_positions
+                obs[trains, base] = (ahead[rows[trains]] - s1[trains]) / length
         return obs
 
     def _shared_info(
@@ -693,6 +795,10 @@ class CourseStack:
         )
         self.routes = np.empty(r, dtype=object)
         self.routes[:] = [c.route for c in self.courses]
+        self.points = np.array([c.has_point is not None for c in self.courses], dtype=bool)
+        """Per slot, whether its route has a stop or timing point (the journey info keys)."""
+        self.any_points = bool(self.points.any())
+        """Whether any slot's route has one (a step then applies the journey rules)."""
         self.numbers_changed = True
         """Whether a slot's numbers changed since :class:`TrainCourses` last read them."""
         self.stride = 0
@@ -730,6 +836,7 @@ class CourseStack:
             for name in ("trip_time", "v_start", "v_end", "length", "minimum_running_time"):
                 setattr(self, name, np.append(getattr(self, name), 0.0))
             self.routes = np.append(self.routes, np.array([None], dtype=object))
+            self.points = np.append(self.points, False)
             grow = True
         else:
             self.courses[slot] = course
@@ -741,6 +848,8 @@ class CourseStack:
         self.length[slot] = course.length
         self.minimum_running_time[slot] = course.minimum_running_time
         self.routes[slot] = course.route
+        self.points[slot] = course.has_point is not None
+        self.any_points = bool(self.points.any())
         self.numbers_changed = True
         if grow or course.n + 1 > self.stride:
             self._layout(max(course.n + 1, self.stride + (self.stride + 1) // 2))
@@ -755,9 +864,10 @@ class TrainCourses:
     *flat* indices into :attr:`arrays` (``base + i``), they read each train's own route:
     :attr:`last` (the flat index of each train's last interval), :attr:`v_end`,
     :attr:`trip_time` and :attr:`length` are arrays with one entry per train where a course
-    has one number. :meth:`refresh` recomputes them after trains changed slots or the stack
-    changed. The vehicle's numbers (``closed_form``, ``m_rho``, ``c1``,
-    ``acceleration_limits``) are those of every course (one vehicle, one preparation).
+    has one number; :attr:`points` tells which trains' routes have a stop or timing point.
+    :meth:`refresh` recomputes them after trains changed slots or the stack changed. The
+    vehicle's numbers (``closed_form``, ``m_rho``, ``c1``, ``acceleration_limits``) are those
+    of every course (one vehicle, one preparation).
 
     Args:
         stack: The routes' data.
@@ -790,6 +900,7 @@ class TrainCourses:
             self.last = self.base + self.n - 1
             self._values = self._numbers[:, slots]
             self.route = st.routes[slots]
+            self.points = st.points[slots]
             return
         slots = self.slots[trains]
         if st.numbers_changed:  # a slot was rewritten (a sampler's new route)
@@ -802,6 +913,7 @@ class TrainCourses:
         self.last[trains] = base + n - 1
         self._values[:, trains] = self._numbers[:, slots]
         self.route[trains] = st.routes[slots]
+        self.points[trains] = st.points[slots]
 
     @property
     def trip_time(self) -> np.ndarray:

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from limetime_env.route import TimingPoint
+from limetime_env.journey import TimingPoint
 from limetime_env.ttobench.sources import _load, _metadata
 from limetime_env.ttobench.tracks import Track
 from limetime_env.ttobench.units import _LENGTH, _SPEED, _TIME, _table

@@ -9,7 +9,8 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from limetime_env.route import Route, Segment, Stop, TimingPoint, split_journey_points
+from limetime_env.journey import Stop, TimingPoint
+from limetime_env.route import Route, Segment, split_journey_points
 from limetime_env.ttobench.journeys import _journey_window, load_journey
 from limetime_env.ttobench.sources import _load, list_shipped
 from limetime_env.ttobench.tracks import EPS_POSITION, Track, load_track

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from limetime_env import Vehicle
-from limetime_env.envs import LiMETIMEEnv, rules
+from limetime_env.envs import LiMETIMEEnv, costs
 from limetime_env.route import Route, Segment, Stop, TimingPoint
 from limetime_env.simulator import simulate
 
@@ -131,7 +131,7 @@ def test_thesis_routes_keep_their_observation_and_info() -> None:
     assert not env.journey_observation and env.observation_space.shape == (22,)
     env.reset(seed=0)
     *_, info = env.step(np.array([0.5], np.float32))
-    assert not set(rules.JOURNEY_INFO) & set(info)
+    assert not set(costs.JOURNEY_INFO) & set(info)
     on = LiMETIMEEnv(route="thesis-1", journey_observation=True)
     assert on.observation_space.shape == (27,)
     obs, _ = on.reset(seed=0)
@@ -228,11 +228,15 @@ def test_gymnasium_and_sb3_checkers_pass_on_a_journey() -> None:
     sb3.check_env(_env(), warn=True)
 
 
-def test_the_native_vector_env_refuses_journeys() -> None:
+def test_the_native_vector_env_drives_journeys() -> None:
+    """(Step-by-step equality: tests/limetime_env/test_vector_journeys.py.)"""
     from limetime_env.envs.vector import LiMETIMEVectorEnv
 
-    with pytest.raises(NotImplementedError, match="stop"):
-        LiMETIMEVectorEnv(num_envs=2, route=_journey(), efficiency_map=None)
+    vec = LiMETIMEVectorEnv(num_envs=2, route=_journey(), efficiency_map=None)
+    assert vec.journey_observation and vec.single_observation_space.shape == (27,)
+    vec.reset(seed=0)
+    info = vec.step(np.ones((2, 1), np.float32))[4]
+    assert set(costs.JOURNEY_INFO) <= set(info) and not info["missed_stop"].any()
 
 
 def test_gym_make_takes_the_journey_options() -> None:

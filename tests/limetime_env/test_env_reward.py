@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from limetime_env import EfficiencyMap, Route, Vehicle
-from limetime_env.envs import LiMETIMEEnv, rules
+from limetime_env.constants import COMFORT_LAMBDA
+from limetime_env.envs import LiMETIMEEnv, costs, rules
 from limetime_env.simulator import IntervalStepper, simulate
 
 THESIS = Vehicle.preset("thesis")
@@ -43,7 +44,7 @@ def objective_mj(traj, forces: np.ndarray, previous_force: float | None = None) 
     comfort = np.abs(np.diff(forces)).sum()
     if previous_force is not None:
         comfort += abs(forces[0] - previous_force)
-    return (traj.total_battery_energy + rules.COMFORT_LAMBDA * comfort) / 1e6
+    return (traj.total_battery_energy + COMFORT_LAMBDA * comfort) / 1e6
 
 
 PLANS = {
@@ -123,10 +124,10 @@ def test_rewards_are_the_weighted_costs_and_sum_to_the_reward():
     weights = {"energy": 2.0, "comfort": 0.5, "intervention": 3.0}
     env = LiMETIMEEnv(route="thesis-1", reward_weights=weights)
     env.reset()
-    full = rules.reward_weights(weights)
+    full = costs.reward_weights(weights)
     for a in (1.0, 0.2, -0.1, 0.0):
         _, reward, *_, info = env.step(np.array([a], dtype=np.float32))
-        assert set(info["rewards"]) == set(rules.REWARD_TERMS) == set(info["costs"])
+        assert set(info["rewards"]) == set(costs.REWARD_TERMS) == set(info["costs"])
         assert reward == pytest.approx(sum(info["rewards"].values()), rel=1e-15, abs=1e-12)
         for k, c in info["costs"].items():
             assert info["rewards"][k] == pytest.approx(-full[k] * c)
@@ -134,7 +135,7 @@ def test_rewards_are_the_weighted_costs_and_sum_to_the_reward():
 
 
 def test_zero_weights_disable_terms():
-    env = LiMETIMEEnv(route="thesis-1", reward_weights=dict.fromkeys(rules.REWARD_TERMS, 0.0))
+    env = LiMETIMEEnv(route="thesis-1", reward_weights=dict.fromkeys(costs.REWARD_TERMS, 0.0))
     env.reset()
     _, reward, *_, info = env.step(np.array([-1.0]))
     assert info["stalled"] and reward == 0.0

@@ -10,7 +10,7 @@ import pytest
 
 from limetime_env import Route, Segment, Vehicle
 from limetime_env.dynamics import E_TOL
-from limetime_env.envs import LiMETIMEEnv, rules
+from limetime_env.envs import LiMETIMEEnv, costs, rules
 from limetime_env.simulator import IntervalStepper
 
 THESIS = Vehicle.preset("thesis")
@@ -88,12 +88,12 @@ def test_bracket_force_matches_the_closed_form(target):
 
 
 def test_reward_weights_validation():
-    assert rules.reward_weights(None) == dict(rules.DEFAULT_REWARD_WEIGHTS)
-    assert rules.reward_weights({"lateness": 3})["lateness"] == 3.0
+    assert costs.reward_weights(None) == dict(costs.DEFAULT_REWARD_WEIGHTS)
+    assert costs.reward_weights({"lateness": 3})["lateness"] == 3.0
     with pytest.raises(ValueError, match=r"unknown reward terms \['late'\]; valid terms"):
-        rules.reward_weights({"late": 1.0})
+        costs.reward_weights({"late": 1.0})
     with pytest.raises(ValueError, match="finite"):
-        rules.reward_weights({"energy": float("nan")})
+        costs.reward_weights({"energy": float("nan")})
 
 
 # ---------------------------------------------------------------------------- speed limit

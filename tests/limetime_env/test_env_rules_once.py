@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from limetime_env import Vehicle
-from limetime_env.envs import LiMETIMEEnv, rules
+from limetime_env.envs import LiMETIMEEnv, costs, rules
 from limetime_env.envs.course import prepare_course
 from limetime_env.envs.vector import LiMETIMEVectorEnv
 
@@ -30,7 +30,7 @@ def _close(got: float, want: float | None, where: str) -> None:
 def _compare_info(vec: dict, j: int, single: dict, where: str) -> None:
     for key, want in single.items():
         if key in ("rewards", "costs"):
-            assert tuple(want) == rules.REWARD_TERMS, where
+            assert tuple(want) == costs.REWARD_TERMS, where
             assert vec[f"_{key}"][j], where
             for term, value in want.items():
                 assert vec[key][f"_{term}"][j], f"{where}: mask of {key}/{term}"
@@ -59,7 +59,7 @@ def test_vector_env_equals_single_envs_on_the_thesis_routes(route: str) -> None:
     done = [False] * n
     for j, env in enumerate(singles):
         obs, info = env.reset(seed=0)
-        assert tuple(info) == rules.RESET_INFO
+        assert tuple(info) == costs.RESET_INFO
         np.testing.assert_array_equal(obs_v[j], obs)
         _compare_info(info_v, j, info, f"{route} reset, train {j}")
     kinds: set[str] = set()
@@ -97,8 +97,8 @@ def test_step_info_keys_are_the_rules_keys() -> None:
     env = LiMETIMEEnv(route="thesis-1")
     env.reset()
     *_, info = env.step(np.array([0.5], np.float32))
-    assert set(info) == {*rules.SHARED_INFO, *rules.STEP_INFO, "rewards", "costs"}
-    assert len(info) == len(rules.SHARED_INFO) + len(rules.STEP_INFO) + 2
+    assert set(info) == {*costs.SHARED_INFO, *costs.STEP_INFO, "rewards", "costs"}
+    assert len(info) == len(costs.SHARED_INFO) + len(costs.STEP_INFO) + 2
 
 
 # ---------------------------------------------------------------------------- float = array
@@ -147,13 +147,13 @@ def test_each_rule_gives_the_same_numbers_for_floats_and_arrays(course, seed: in
     code = protected.copy()
     code[rng.random(n) < 0.1] = rules.FULL_BRAKING  # overspeed and overrun terms
     terminated, stalled_a, arrived = rules.terminate(course, i, stalled, dist)
-    cost = rules.costs(
+    cost = costs.costs(
         course, i, u, u_req, code, u_prev, 500.0, battery, dist, E1, v1, t1, s1,
         stalled_a, terminated,
     )  # fmt: skip
-    weights = tuple(float(w) for w in rng.uniform(0.1, 10.0, len(rules.REWARD_TERMS)))
-    rewards, reward = rules.weigh(cost, weights)
-    eff = rules.efficiency(wheel, battery)
+    weights = tuple(float(w) for w in rng.uniform(0.1, 10.0, len(costs.REWARD_TERMS)))
+    rewards, reward = costs.weigh(cost, weights)
+    eff = costs.efficiency(wheel, battery)
     for j in range(n):
         ij = int(i[j])
         assert rules.action_to_force(float(a[j]), float(v0[j]), env) == u_req[j]
@@ -164,16 +164,16 @@ def test_each_rule_gives_the_same_numbers_for_floats_and_arrays(course, seed: in
         ends = rules.terminate(course, ij, bool(stalled[j]), float(dist[j]))
         assert ends == (terminated[j], stalled_a[j], arrived[j])
         prev = None if math.isnan(u_prev[j]) else float(u_prev[j])
-        one = rules.costs(
+        one = costs.costs(
             course, ij, float(u[j]), float(u_req[j]), int(code[j]), prev, 500.0,
             float(battery[j]), float(dist[j]), float(E1[j]), float(v1[j]), float(t1[j]),
             float(s1[j]), ends[1], ends[0],
         )  # fmt: skip
-        assert one == {k: cost[k][j] for k in rules.REWARD_TERMS}
-        r_one, total = rules.weigh(one, weights)
-        assert r_one == {k: rewards[k][j] for k in rules.REWARD_TERMS}
+        assert one == {k: cost[k][j] for k in costs.REWARD_TERMS}
+        r_one, total = costs.weigh(one, weights)
+        assert r_one == {k: rewards[k][j] for k in costs.REWARD_TERMS}
         assert total == reward[j]
-        e = rules.efficiency(float(wheel[j]), float(battery[j]))
+        e = costs.efficiency(float(wheel[j]), float(battery[j]))
         assert (e is None and math.isnan(eff[j])) or e == eff[j]
     assert cost["stall"].any() and cost["lateness"].any() and cost["overspeed"].any()
     assert terminated[:5].all() and not stalled_a[:5].any()
@@ -230,9 +230,9 @@ def test_the_journey_and_acceleration_rules_give_the_same_numbers_for_floats_and
     rested, missed = rules.stop_outcome(course, i, stalled, dist, E1, u, v1)
     missed = missed & stop
     leave = np.where(stop, rules.departure(course, i, t1), t1)
-    window = rules.window_cost(course, i, t1, leave)
+    window = costs.window_cost(course, i, t1, leave)
     terminated, stalled_a, arrived = rules.terminate(course, i, stalled, dist, missed)
-    cost = rules.costs(
+    cost = costs.costs(
         course, i, u, u_req, code, np.full(n, np.nan), 0.0, np.zeros(n), dist, E1, v1, t1, s1,
         stalled_a, terminated, window, missed,
     )  # fmt: skip
@@ -246,13 +246,13 @@ def test_the_journey_and_acceleration_rules_give_the_same_numbers_for_floats_and
             )
             assert one == (rested[j], missed[j])
             assert rules.departure(course, ij, f(t1[j])) == leave[j]
-        assert rules.window_cost(course, ij, f(t1[j]), f(leave[j])) == window[j]
+        assert costs.window_cost(course, ij, f(t1[j]), f(leave[j])) == window[j]
         ends = rules.terminate(course, ij, bool(stalled[j]), f(dist[j]), bool(missed[j]))
         assert ends == (terminated[j], stalled_a[j], arrived[j])
-        one_cost = rules.costs(
+        one_cost = costs.costs(
             course, ij, f(u[j]), f(u_req[j]), int(code[j]), None, 0.0, 0.0, f(dist[j]),
             f(E1[j]), f(v1[j]), f(t1[j]), f(s1[j]), ends[1], ends[0], f(window[j]),
             bool(missed[j]),
         )  # fmt: skip
-        assert one_cost == {k: cost[k][j] for k in rules.REWARD_TERMS}
+        assert one_cost == {k: cost[k][j] for k in costs.REWARD_TERMS}
     assert rested.any() and missed.any() and window.any() and cost["missed_stop"].any()
