@@ -6,7 +6,7 @@ and writes one Markdown table: replayed objective, certified lower bound, certif
 status, whether the bound model's own plan replaced the expert's plan, solve time (the
 certificate included) and the certificate's own time. The bound is over plans with one
 constant force per control interval of the solved (refined) discretisation
-(:mod:`expert.certify`).
+(:mod:`expert.formulations.exact.certify`).
 """
 
 from __future__ import annotations
@@ -49,10 +49,11 @@ def main() -> int:
         f"{platform.processor() or platform.machine()}, shared 2-core machine (indicative times).",
         "",
         "Objective: replayed battery energy + comfort λΣ|Δu| (λ = 500), deadline `equal`.",
-        "Lower bound: `expert.certify` (an LP without a map; with the map a MILP relaxation whose",
-        "battery energy never exceeds the true one), over constant-force plans on the solved",
-        "intervals. Status `optimal` only when the certified gap is within the MIP gap tolerance",
-        "1e-4 (0.01 %). 'improved' = the bound model's own plan, replayed, replaced the expert's.",
+        "Lower bound: `expert.formulations.exact.certify` (an LP without a map; with the map a",
+        "MILP relaxation whose battery energy never exceeds the true one), over constant-force",
+        "plans on the solved intervals. Status `optimal` only when the certified gap is within",
+        "the MIP gap tolerance 1e-4 (0.01 %). 'improved' = the bound model's own plan, replayed,",
+        "replaced the expert's.",
         "",
         "| route | map | intervals | objective MJ | lower bound MJ | certified gap | status |"
         " improved | solve s | bound s |",

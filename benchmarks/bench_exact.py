@@ -19,9 +19,9 @@ import time
 from functools import partial
 from typing import Any
 
-from expert.discretisation import attach, solve_adaptive, solve_mesh
-from expert.exact import solve_thesis_type
-from expert.exact_general import solve_general_refined
+from expert.formulations.exact.closed_form import solve_thesis_type
+from expert.formulations.exact.discretisation import attach, solve_adaptive, solve_mesh
+from expert.formulations.exact.general import solve_general_refined
 from limetime_env import EfficiencyMap, Route, Vehicle
 from limetime_env.constants import KWH, MJ
 from limetime_env.thesis_data import TABLE13_S
@@ -214,7 +214,8 @@ def render(summary: list[str], lines: list[str], journey: list[str], complete: b
             "Written by `python benchmarks/bench_exact.py --ttobench --out FILE`: every shipped",
             "track × train at 1.15 × the minimum running time, the track's boundary speeds,",
             "λ = 0, constant efficiencies, threads = 1. `default` is the adaptive mesh",
-            "(`expert.discretisation`), the others uniform intervals of at most that length.",
+            "(`expert.formulations.exact.discretisation`), the others uniform intervals of at",
+            "most that length.",
             "`est %` is the a-posteriori estimate of the distance to the converged energy;",
             "`cert gap %` the certified gap where the plan carries one; accelerations are the",
             "replay's extremes. Solve times are wall seconds on a shared machine.",

@@ -18,13 +18,13 @@ the built-in ones explicitly); :func:`register_formulation` adds another.
 
 Modules: :mod:`~expert.milp` (sparse MILP container, named blocks → HiGHS; the one HiGHS
 runner: options, scheduler, status words, IIS), :mod:`~expert.errors` (one error hierarchy),
-:mod:`~expert.blocks` (thesis §2.1 constraint blocks), :mod:`~expert.efficiency_blocks`
-(§2.2, literal and compact), :mod:`~expert.formulations` (the recipes), :mod:`~expert.solver`
-(:func:`build`, :func:`solve`, warm start, infeasibility diagnosis), :mod:`~expert.plan`,
-:mod:`~expert.validate`, :mod:`~expert.pwa` (Tables 7/8, least-squares fits),
-:mod:`~expert.cells`, :mod:`~expert.calibrate` (routes 2–6), :mod:`~expert.report` and
-:mod:`~expert.figures` (``limetime reproduce``), :mod:`~expert.cli`; the exact-time expert
-:mod:`~expert.exact` (``formulation="exact"``) and :mod:`~expert.policy` (:class:`ExpertPolicy`).
+:mod:`~expert.blocks` (the constraint blocks: thesis §2.1, the efficiency map of §2.2, the exact
+interval time), :mod:`~expert.formulations` (the recipes: ``literature``, ``limetime`` and the
+exact-time expert ``exact``), :mod:`~expert.solver` (:func:`build`, :func:`solve`, warm start,
+infeasibility diagnosis), :mod:`~expert.plan`, :mod:`~expert.validate`, :mod:`~expert.pwa`
+(Tables 7/8, least-squares fits), :mod:`~expert.cells`, :mod:`~expert.calibrate` (routes 2–6),
+:mod:`~expert.report` and :mod:`~expert.figures` (``limetime reproduce``), :mod:`~expert.cli`,
+and :mod:`~expert.policy` (:class:`ExpertPolicy`, the closed-loop exact expert).
 """
 
 from __future__ import annotations

@@ -32,10 +32,11 @@ key                        meaning
 ``arrival_tol_s``          on-time tolerance [s] (:data:`expert.validate.ARRIVAL_TOL`)
 ``mip_gap``                relative MIP gap (null if unknown)
 ``lower_bound_MJ``         formulation exact: a lower bound of the true problem's objective
-                           over plans with one force per interval (:mod:`expert.certify`),
-                           else null; ``certified_gap_pct`` (replayed objective − bound) /
-                           bound [%]. ``status`` is ``optimal`` only when that gap is within
-                           the MIP gap tolerance, else ``feasible (certified gap x %)``
+                           over plans with one force per interval
+                           (:mod:`expert.formulations.exact.certify`), else null;
+                           ``certified_gap_pct`` (replayed objective − bound) / bound [%].
+                           ``status`` is ``optimal`` only when that gap is within the MIP gap
+                           tolerance, else ``feasible (certified gap x %)``
 ``n_variables``            MILP columns; ``n_binaries`` binary columns; ``n_constraints`` rows
 ``forces_N``               force per interval [N]
 ``speeds_mps``             model node speeds √(2E) [m/s]
@@ -46,8 +47,9 @@ key                        meaning
 ``cells``                  map cell (row, col) per interval, or null
 ``n_intervals``            control intervals of the plan (after any refinement);
                            ``discretisation_error_pct`` the estimated distance of its energy
-                           to the converged one [%] (:mod:`expert.discretisation`; null
-                           where not estimated)
+                           to the converged one [%]
+                           (:mod:`expert.formulations.exact.discretisation`; null where not
+                           estimated)
 ``stops``                  the replay at each stop: ``position_m``, ``arrival_s``,
                            ``departure_s``, ``dwell_s``, ``stopped``, the windows and
                            ``arrival_violation_s``/``departure_violation_s`` (the simulator's)
@@ -140,8 +142,8 @@ def thesis_routes(text: str) -> list[int]:
 
 def interval_length(text: str) -> float | str:
     """Argument type of ``--max-interval-length``: a positive length [m], ``adaptive`` or
-    ``route`` (:func:`expert.discretisation.resolve_mesh`)."""
-    from expert.discretisation import MESH_WORDS
+    ``route`` (:func:`expert.formulations.exact.discretisation.resolve_mesh`)."""
+    from expert.formulations.exact.discretisation import MESH_WORDS
 
     if text in MESH_WORDS:
         return text

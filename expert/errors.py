@@ -41,7 +41,8 @@ class InfeasiblePlanError(ExpertError):
 
 
 InfeasibleError = InfeasiblePlanError
-"""The name the exact stack's functions raise under (:mod:`expert.exact`): the same class."""
+"""The name the exact stack's functions raise under (:mod:`expert.formulations.exact.closed_form`):
+the same class."""
 
 
 class NoSolutionError(ExpertError):

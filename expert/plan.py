@@ -97,8 +97,9 @@ class Plan:
         solver_options: The solver options used.
         notes: Free remarks (e.g. what was added to the thesis's formulation).
         extra: JSON-ready diagnostics of other formulations.
-        lower_bound_J: Lower bound of the true problem's objective [J] (:mod:`expert.certify`;
-            ``None`` where no bound is known, e.g. general vehicles or the thesis models).
+        lower_bound_J: Lower bound of the true problem's objective [J]
+            (:mod:`expert.formulations.exact.certify`; ``None`` where no bound is known, e.g.
+            general vehicles or the thesis models).
         certified_gap: ``(objective − lower bound)/lower bound`` [-], or ``None``.
     """
 

@@ -2,7 +2,7 @@
 
 From a state — interval index ``k`` (the train is at node k), speed ``v``, time used ``t`` and
 the previous force ``u_prev`` — the policy solves the exact formulation
-(:mod:`expert.exact`) on the rest of the route,
+(:mod:`expert.formulations.exact.closed_form`) on the rest of the route,
 
     nodes k … N,  E_k = v²/2 fixed,  deadline T − t,  comfort λ|u_k − u_prev| + λ Σ |Δu|,
 
@@ -33,12 +33,12 @@ from typing import Any
 
 import numpy as np
 
-from expert.exact import build_lp, exact_data, is_closed_form
-from expert.exact_cuts import ARRIVAL_TOL, run_cut_loop, violated_cuts
-from expert.exact_general import solve_general, tangent_refs
-from expert.exact_mip import run_map_loop
-from expert.exact_model import ExactData, ExactLP, ExactSolution
-from expert.exact_time import Cut
+from expert.blocks.interval_time import Cut
+from expert.formulations.exact.closed_form import build_lp, exact_data, is_closed_form
+from expert.formulations.exact.cuts import ARRIVAL_TOL, run_cut_loop, violated_cuts
+from expert.formulations.exact.general import solve_general, tangent_refs
+from expert.formulations.exact.mip import run_map_loop
+from expert.formulations.exact.model import ExactData, ExactLP, ExactSolution
 from limetime_env import EfficiencyMap, Route, Vehicle, resolve_route
 from limetime_env.simulator import IntervalStepper
 
@@ -75,7 +75,7 @@ class ExpertPolicy:
         route: Route, preset name, ``ttobench:<id>`` or JSON path.
         vehicle: Vehicle or preset name. Thesis-type vehicles are re-solved exactly; general
             ones (``r1``, power envelope) with the converged surrogate of the open-loop plan
-            (:mod:`expert.exact_general`), whose corrections are exact along that plan.
+            (:mod:`expert.formulations.exact.general`), whose corrections are exact along that plan.
         efficiency_map: Map, preset name or ``None`` (constant efficiencies).
         comfort: λ [J/N]; ``None`` (the default): the vehicle's ``comfort_weight`` (500 for
             the thesis vehicle, 0 for the others), as :func:`expert.solve` and the environment.

@@ -124,8 +124,8 @@ class Problem:
         comfort: λ [J/N]; 0 drops the comfort term; ``None`` (the default) resolves to the
             vehicle's convention, :func:`default_comfort` (500 for the thesis vehicle, else 0).
         valid_cuts: Add valid inequalities to the thesis's δ/z and threshold-binary forms
-            (:func:`expert.blocks.add_pwa_region_cuts`,
-            :func:`expert.efficiency_blocks.add_cell_cuts`): same feasible set and optimum,
+            (:func:`expert.blocks.mld.add_pwa_region_cuts`,
+            :func:`expert.blocks.efficiency.add_cell_cuts`): same feasible set and optimum,
             much faster. ``False`` gives the thesis's rows exactly.
         objective: ``"energy"`` (the plan), ``"min_time"`` or ``"max_time"`` (feasibility
             diagnostics: the deadline is dropped and ``t_N`` optimised).

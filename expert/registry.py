@@ -2,8 +2,9 @@
 
 :func:`expert.solve` and the ``limetime solve --formulation`` choices read this one dict. The
 built-in formulations are listed explicitly in :data:`BUILTIN` (the thesis's three models of
-:mod:`expert.formulations` and ``exact`` of :mod:`expert.exact_plan`); nothing registers itself
-by being imported. Another formulation is added with :func:`register_formulation`::
+:mod:`expert.formulations.literature` and :mod:`expert.formulations.limetime`, and ``exact``
+of :mod:`expert.formulations.exact.plan`); nothing registers itself by being imported. Another
+formulation is added with :func:`register_formulation`::
 
     from expert.registry import BuiltModel, register_formulation
 
@@ -21,8 +22,9 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from expert import exact_plan, formulations
-from expert.exact import EXACT_OPTION_NAMES
+from expert.formulations import limetime, literature
+from expert.formulations.exact import plan as exact_plan
+from expert.formulations.exact.closed_form import EXACT_OPTION_NAMES
 from expert.spec import BuiltModel, Decoded, Formulation
 
 __all__ = [
@@ -38,18 +40,18 @@ __all__ = [
 BUILTIN: tuple[Formulation, ...] = (
     Formulation(
         "literature",
-        formulations.build_literature,
+        literature.build_literature,
         description="mixed logical dynamical model of Wang et al. (thesis §2.1), wheel energy",
     ),
     Formulation(
         "limetime-literal",
-        formulations.build_limetime_literal,
+        limetime.build_limetime_literal,
         needs_map=True,
         description="LiMETIME as written in thesis §2.2 (+ one cell per segment), battery energy",
     ),
     Formulation(
         "limetime",
-        formulations.build_limetime,
+        limetime.build_limetime,
         needs_map=True,
         description="compact LiMETIME: one binary per map cell, same optimum as the literal form",
     ),

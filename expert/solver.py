@@ -27,7 +27,7 @@ import numpy as np
 
 from expert.cells import cell_table
 from expert.errors import InfeasiblePlanError, NoSolutionError
-from expert.formulations import build_weighted_literature
+from expert.formulations.literature import build_weighted_literature
 from expert.milp import highs
 from expert.milp.highs import configure, iis_names
 from expert.milp.model import MilpModel
@@ -255,8 +255,8 @@ def warm_start(problem: Problem, built: BuiltModel, solver: SolverOptions) -> np
        the rest follow), which is feasible because every torque and RPM lies in some cell.
     2. :data:`WARM_START_ROUNDS` times: read each interval's efficiency factors from the
        current cells, solve the literature model with that fixed battery pricing
-       (:func:`expert.formulations.build_weighted_literature`), complete ``built`` with the new
-       forces fixed, keep the better plan.
+       (:func:`expert.formulations.literature.build_weighted_literature`), complete ``built`` with
+       the new forces fixed, keep the better plan.
 
     The heuristic plan is close to the optimum on the thesis routes, so
     even a time-limited solve has a good plan and the branch and bound prunes early.

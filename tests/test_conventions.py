@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import expert
-from expert.exact_cuts import ARRIVAL_TOL
+from expert.formulations.exact.cuts import ARRIVAL_TOL
 from expert.plan import Plan
 from expert.problem import default_comfort, make_problem
 from limetime_env import Route, Vehicle

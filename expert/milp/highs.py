@@ -2,8 +2,8 @@
 
 Both MILP stacks run HiGHS through this module. The thesis stack builds a fresh model per solve
 (:func:`expert.solver.run_highs`); the exact stack keeps one live model and re-solves it warm
-(:meth:`expert.exact_model.ExactLP.solve`). Either way a run is :func:`run`, its status is
-:func:`status_word`, and the options are set by :func:`configure`.
+(:meth:`expert.formulations.exact.model.ExactLP.solve`). Either way a run is :func:`run`, its status
+is :func:`status_word`, and the options are set by :func:`configure`.
 
 Status words (the project's, used in plans and reports): ``optimal``, ``gap limit`` (an optimum
 HiGHS reports above the proven-optimality gap), ``time limit``, ``interrupted``,

@@ -1,6 +1,6 @@
 """A small sparse MILP container: named variable blocks and named row blocks.
 
-The formulations (:mod:`expert.formulations`, :mod:`expert.exact_model`) describe a model as a
+The formulations (:mod:`expert.formulations`) describe a model as a
 recipe of blocks — variables, then one function per constraint block, then the objective — into
 a :class:`MilpModel`. Building never solves: :meth:`MilpModel.to_highs` hands the finished
 model to HiGHS in one go through highspy's array API (``addCols`` / ``addRows`` with numpy

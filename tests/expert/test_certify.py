@@ -1,4 +1,5 @@
-"""Certified optimality (expert.certify): the bound is a relaxation of the true problem.
+"""Certified optimality (expert.formulations.exact.certify): the bound is a relaxation of the true
+problem.
 
 The property pinned: the lower bound never exceeds the replayed objective of any feasible
 constant-force plan on the same intervals (random routes and random force profiles, with and
@@ -15,9 +16,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import expert
-from expert.certify import BoundModel, TimeBudget, certified_status
-from expert.exact import exact_data
-from expert.exact_cuts import bundle_cuts, initial_cuts
+from expert.formulations.exact.certify import BoundModel, TimeBudget, certified_status
+from expert.formulations.exact.closed_form import exact_data
+from expert.formulations.exact.cuts import bundle_cuts, initial_cuts
 from limetime_env import EfficiencyMap, Route, Segment, Vehicle
 from limetime_env.simulator import IntervalStepper, run_stepper
 
@@ -108,7 +109,7 @@ def test_map_plan_bound_below_its_objective_and_status_states_the_gap():
 def test_map_plan_without_a_certificate_is_not_called_optimal(monkeypatch):
     """The map model's own optimum is no proof (its cells are not the true battery energy):
     when the bound model gives no certificate the status says so."""
-    import expert.exact_plan as exact_plan
+    import expert.formulations.exact.plan as exact_plan
 
     def no_bound(result, *args, **kwargs):
         result.notes.update(certificate=None, certificate_note="bound model gave no bound")

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import expert
-import expert.exact_cuts
+import expert.formulations.exact.cuts
 import expert.report
 from expert import FORMULATIONS, register_formulation, solve, validate
 from expert.cli import solve_json
@@ -226,7 +226,7 @@ def test_solve_json_is_strict_json_with_the_tolerance(capsys) -> None:
 
 
 def test_one_on_time_tolerance() -> None:
-    assert expert.exact_cuts.ARRIVAL_TOL == ARRIVAL_TOL == 0.05
+    assert expert.formulations.exact.cuts.ARRIVAL_TOL == ARRIVAL_TOL == 0.05
 
 
 def _stalled_check():

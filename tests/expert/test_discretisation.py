@@ -1,5 +1,5 @@
 """The discretisation estimate and the mesh options of the exact expert
-(:mod:`expert.discretisation`, ``--max-interval-length``)."""
+(:mod:`expert.formulations.exact.discretisation`, ``--max-interval-length``)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import expert
-from expert.discretisation import (
+from expert.formulations.exact.discretisation import (
     Estimate,
     estimate,
     parts_to_cut,
@@ -125,7 +125,7 @@ def test_cli_max_interval_length(capsys: pytest.CaptureFixture[str]) -> None:
 def test_discretisation_tol_reaches_the_adaptive_mesh_only(
     monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    import expert.discretisation as disc
+    import expert.formulations.exact.discretisation as disc
 
     seen: dict[str, float] = {}
 

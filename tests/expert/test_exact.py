@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from expert.exact import solve_closed_form, solve_thesis_type
-from expert.exact_cuts import InfeasibleError
+from expert.formulations.exact.closed_form import solve_closed_form, solve_thesis_type
+from expert.formulations.exact.cuts import InfeasibleError
 from limetime_env import EfficiencyMap, Route, Segment, Vehicle
 from limetime_env.simulator import simulate
 
@@ -119,8 +119,8 @@ def test_all_map_routes_discrepancy_and_replay(index: int) -> None:
 def test_bundle_cuts_are_lower_bounds_and_fixed_nodes_stay_put() -> None:
     """Tangent bundles (warm starts) lie below the exact time everywhere; a fixed standstill
     node replayed as 1e-9 still gives the 1-D standstill tangent (no 1e7 slope on E_N)."""
-    from expert.exact import exact_data
-    from expert.exact_cuts import bundle_cuts
+    from expert.formulations.exact.closed_form import exact_data
+    from expert.formulations.exact.cuts import bundle_cuts
 
     route = Route.preset("thesis-6")
     data = exact_data(route, THESIS, comfort=500.0, deadline="max")

@@ -5,7 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from expert.exact_general import envelope_violation, solve_general, solve_general_refined
+from expert.formulations.exact.general import (
+    envelope_violation,
+    solve_general,
+    solve_general_refined,
+)
 from limetime_env import Route, Segment, Vehicle
 from limetime_env.constants import KWH
 from limetime_env.simulator import simulate

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from expert.exact_time import IntervalShape, tangent_cut
+from expert.blocks.interval_time import IntervalShape, tangent_cut
 from limetime_env import Route, Vehicle
 from limetime_env.dynamics import interval_time, linear_motion
 from limetime_env.physics import interval_coefficients

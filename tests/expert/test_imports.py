@@ -127,9 +127,11 @@ def _package_parents(edges: dict[str, set[str]]) -> dict[str, set[str]]:
 
 def test_the_graph_sees_every_module_and_its_imports() -> None:
     edges, _ = _graph()
-    assert "expert.milp.highs" in edges and "expert.exact" in edges
+    assert "expert.milp.highs" in edges and "expert.formulations.exact.closed_form" in edges
     assert "expert.milp.model" in edges["expert.milp.highs"]
-    assert "expert.exact_model" in edges["expert.exact"]
+    assert "expert.formulations.exact.model" in edges["expert.formulations.exact.closed_form"]
+    assert "expert.blocks.mld" in edges["expert.formulations.literature"]
+    assert "expert.formulations.literature" in edges["expert.formulations.limetime"]
 
 
 def test_the_cycle_finder_finds_a_cycle() -> None:
@@ -145,3 +147,25 @@ def test_no_import_cycle_among_expert_modules() -> None:
 def test_no_private_name_is_imported_across_expert_modules() -> None:
     _, private = _graph()
     assert private == []
+
+
+def _below(edges: dict[str, set[str]], package: str) -> set[str]:
+    """Every expert module that a module of ``package`` imports at top level."""
+    return {t for m, ts in edges.items() if m == package or m.startswith(package + ".") for t in ts}
+
+
+def test_the_layers_of_the_package_point_one_way() -> None:
+    """``milp`` (container and runner) ← ``blocks`` ← ``formulations``: the container imports
+    no block, a block no formulation, and the thesis's formulations nothing of ``exact``."""
+    edges, _ = _graph()
+    assert {m for m in edges if m.startswith("expert.blocks.")} >= {
+        "expert.blocks.mld",
+        "expert.blocks.efficiency",
+        "expert.blocks.interval_time",
+    }
+    assert not {t for t in _below(edges, "expert.milp") if not t.startswith("expert.milp")}
+    assert not {t for t in _below(edges, "expert.blocks") if t.startswith("expert.formulations")}
+    thesis = _below(edges, "expert.formulations.literature") | _below(
+        edges, "expert.formulations.limetime"
+    )
+    assert not {t for t in thesis if t.startswith("expert.formulations.exact")}

@@ -11,8 +11,8 @@ import pytest
 
 import expert
 from expert.errors import InfeasiblePlanError
-from expert.exact import solve_thesis_type
-from expert.exact_plan import split_rest_intervals
+from expert.formulations.exact.closed_form import solve_thesis_type
+from expert.formulations.exact.plan import split_rest_intervals
 from limetime_env import Route, Vehicle
 from limetime_env.constants import MJ
 from limetime_env.route import Stop, TimingPoint

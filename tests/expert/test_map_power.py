@@ -1,13 +1,13 @@
 """An efficiency map with a power-limited vehicle in formulation 'exact' (sequential
-linearisation with map cells, expert.exact_general)."""
+linearisation with map cells, expert.formulations.exact.general)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from expert.exact import replay
-from expert.exact_general import envelope_violation, solve_general
+from expert.formulations.exact.closed_form import replay
+from expert.formulations.exact.general import envelope_violation, solve_general
 from limetime_env import EfficiencyMap, Route, Vehicle
 from limetime_env.simulator import IntervalStepper
 

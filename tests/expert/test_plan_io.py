@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from expert import Plan, solve
-from expert.formulations import build_limetime
+from expert.formulations.limetime import build_limetime
 from expert.problem import make_problem
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from expert.exact import solve_closed_form
+from expert.formulations.exact.closed_form import solve_closed_form
 from expert.policy import ExpertPolicy, rollout
 from limetime_env import Route, Vehicle
 
@@ -86,7 +86,7 @@ def test_general_vehicle_closed_loop_keeps_deadline_and_envelope() -> None:
     out = rollout(policy)
     assert out["arrival"] <= 400.0 + 0.1
     assert out["battery_energy"] == pytest.approx(policy.open_loop.energy, rel=5e-3)
-    from expert.exact_general import envelope_violation
+    from expert.formulations.exact.general import envelope_violation
     from limetime_env.simulator import simulate
 
     traj = simulate(out["forces"], route, veh)

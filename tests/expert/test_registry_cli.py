@@ -7,7 +7,7 @@ import json
 import pytest
 
 from expert import FORMULATIONS, register_formulation, solve
-from expert.formulations import build_literature
+from expert.formulations.literature import build_literature
 from limetime_env.cli import build_parser, main
 
 JSON_KEYS = {

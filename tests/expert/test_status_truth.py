@@ -1,8 +1,9 @@
 """A plan is ``optimal`` only when it is proven so: time limits, tiny limits, absurd deadlines.
 
 The time budget of formulation ``exact`` is driven deterministically through an injected clock
-(:class:`expert.exact_model.TimeBudget`): every look at the clock advances it by ``1/k`` s, so
-a 1 s budget runs out after ``k`` looks, at the same point of the loop on every machine.
+(:class:`expert.formulations.exact.model.TimeBudget`): every look at the clock advances it by
+``1/k`` s, so a 1 s budget runs out after ``k`` looks, at the same point of the loop on every
+machine.
 """
 
 from __future__ import annotations
@@ -17,9 +18,9 @@ import numpy as np
 import pytest
 
 import expert
-import expert.exact as exact_module
+import expert.formulations.exact.closed_form as exact_module
 from expert.errors import InfeasiblePlanError, NoSolutionError
-from expert.exact_model import TimeBudget
+from expert.formulations.exact.model import TimeBudget
 from expert.plan import Plan
 
 

@@ -63,7 +63,7 @@ def test_the_closed_form_predicate_has_one_definition() -> None:
         assert physics.closed_form_applies(vehicle) is expected
         assert co.closed_form is expected  # a power envelope counts, not only r1
         assert IntervalStepper(BENDS, vehicle).closed_form is expected
-    from expert.exact import is_closed_form
+    from expert.formulations.exact.closed_form import is_closed_form
 
     assert is_closed_form is physics.closed_form_applies
     # Curves and tunnels only change c0 and c2: the closed form still applies there.
@@ -94,7 +94,7 @@ def test_force_to_reaches_the_target_or_the_nearest_bound(vehicle: Vehicle) -> N
 
 def test_protection_guards_and_expert_use_the_same_force() -> None:
     from agents.forces import force_to_reach
-    from expert.exact_general import true_force
+    from expert.formulations.exact.general import true_force
 
     stepper = IntervalStepper(BENDS, THESIS)
     co = stepper.coefficients
@@ -128,7 +128,7 @@ def test_two_force_classes_have_two_names() -> None:
 
 
 def test_two_minimum_running_times_have_two_names() -> None:
-    from expert import exact
+    from expert.formulations.exact import closed_form as exact
     from limetime_env.min_time import minimum_running_time
 
     assert not hasattr(exact, "minimum_running_time")
@@ -139,8 +139,8 @@ def test_two_minimum_running_times_have_two_names() -> None:
 
 
 def test_comfort_weight_defaults_name_the_owner() -> None:
-    from expert.exact import solve_closed_form
-    from expert.exact_general import solve_general
+    from expert.formulations.exact.closed_form import solve_closed_form
+    from expert.formulations.exact.general import solve_general
     from expert.policy import ExpertPolicy
     from limetime_env.constants import COMFORT_LAMBDA
 

@@ -17,10 +17,10 @@ Lagrangian: battery energy, plus the comfort term, plus ``μ`` times the interva
 is ≥ 0 (``E_m`` at the one-force trajectory's mid energy gives the same plan) and is, to first
 order, the energy saved by splitting interval ``i`` in the whole problem: the time it saves or
 costs is traded at ``μ`` elsewhere on the route. The two-piece problem uses the model's own
-exact interval dynamics (:class:`~expert.exact_model.ExactData`: exact for thesis-type vehicles,
-the converged surrogate for general ones), its force limits, the power envelope at the pieces'
-ends, the speed limit of the segment and, where the vehicle has them, the acceleration limits
-at the pieces' ends and on their mean. ``min`` is a grid search over the ``E_m`` the force
+exact interval dynamics (:class:`~expert.formulations.exact.model.ExactData`: exact for thesis-type
+vehicles, the converged surrogate for general ones), its force limits, the power envelope at the
+pieces' ends, the speed limit of the segment and, where the vehicle has them, the acceleration
+limits at the pieces' ends and on their mean. ``min`` is a grid search over the ``E_m`` the force
 limits allow, refined once around the best point: all intervals at once, in numpy (a few
 milliseconds per hundred intervals, plus one LP solve for ``μ``).
 
@@ -47,8 +47,9 @@ route's intervals as given). The default is ``"adaptive"`` for general vehicles 
 power limits: the TTOBench trains) and ``"route"`` for thesis-type vehicles, whose route
 intervals are the thesis formulation's control intervals (the thesis routes' objectives are
 those of their 20 intervals); every plan without a map reports the estimate of its mesh.
-With an efficiency map there is no estimate (the map loop of :mod:`expert.exact` refines at
-the RPM column edges instead) and ``"adaptive"`` is refused.
+With an efficiency map there is no estimate (the map loop of
+:mod:`expert.formulations.exact.closed_form` refines at the RPM column edges instead) and
+``"adaptive"`` is refused.
 """
 
 from __future__ import annotations
@@ -161,8 +162,9 @@ class Estimate:
 
 
 def _times(E0: np.ndarray, E1: np.ndarray, phi: np.ndarray, eta: np.ndarray) -> np.ndarray:
-    """Exact interval time of the linear model (:meth:`expert.exact_time.IntervalShape.time`)
-    elementwise on broadcast arrays; ``inf`` where both ends are at standstill."""
+    """Exact interval time of the linear model
+    (:meth:`expert.blocks.interval_time.IntervalShape.time`) elementwise on broadcast arrays;
+    ``inf`` where both ends are at standstill."""
     y0 = np.sqrt(2.0 * np.maximum(E0, 0.0))
     y1 = np.sqrt(2.0 * np.maximum(E1, 0.0))
     s = y0 + y1
@@ -200,7 +202,7 @@ def split_gains(
     """Split gain ``Δ_i`` [J] of every interval of a plan (module docstring).
 
     Args:
-        data: The plan's :class:`~expert.exact_model.ExactData`.
+        data: The plan's :class:`~expert.formulations.exact.model.ExactData`.
         E: The plan's node energies [J/kg], (N+1,).
         u: The plan's forces [N], (N,).
         mu: Price of time [J/s].
@@ -321,12 +323,12 @@ class Prices:
 def lp_prices(result: Any, route: Route, vehicle: Vehicle) -> Prices:
     """The plan's prices: duals of the deadline row and of the power-envelope rows in the
     plan's LP rebuilt with tangents of every interval time at the plan's node energies (and
-    the power tangents at the plan, :func:`expert.exact_general.tangent_refs`); that LP is
-    convex with the plan as its optimum, so its duals are the plan's prices. Zeros when the
-    LP does not solve."""
-    from expert.exact import build_lp
-    from expert.exact_cuts import cut_at
-    from expert.exact_model import KN, MJ
+    the power tangents at the plan, :func:`expert.formulations.exact.general.tangent_refs`); that LP
+    is convex with the plan as its optimum, so its duals are the plan's prices. Zeros when the LP
+    does not solve."""
+    from expert.formulations.exact.closed_form import build_lp
+    from expert.formulations.exact.cuts import cut_at
+    from expert.formulations.exact.model import KN, MJ
 
     data = result.data
     n = data.n
@@ -337,7 +339,7 @@ def lp_prices(result: Any, route: Route, vehicle: Vehicle) -> Prices:
         [cut_at(data, i, E[i], E[i + 1], (i == 0, i == n - 1)) for i in range(n)]
     )
     if data.traction_power is not None or data.regen_power is not None:
-        from expert.exact_general import tangent_refs
+        from expert.formulations.exact.general import tangent_refs
 
         lp.set_power_tangents(tangent_refs(data, E, np.asarray(result.solution.u), vehicle))
     sol = lp.solve()
@@ -486,20 +488,27 @@ def solve_adaptive(
     max_levels: int = MAX_LEVELS,
     **options: Any,
 ) -> Any:
-    """The adaptive default (module docstring): an :class:`~expert.exact.ExactResult` whose
-    notes hold ``n_intervals``, ``discretisation_error_pct`` and each level.
+    """The adaptive default (module docstring): an
+    :class:`~expert.formulations.exact.closed_form.ExactResult` whose notes hold ``n_intervals``,
+    ``discretisation_error_pct`` and each level.
 
-    ``options`` are those of :func:`expert.exact.solve_thesis_type` (thesis-type vehicles) or
-    :func:`expert.exact_general.solve_general`; ``time_limit`` bounds all levels together, and
-    when it runs out the last finished level's plan is returned, marked ``notes["stopped"]``.
+    ``options`` are those of :func:`expert.formulations.exact.closed_form.solve_thesis_type`
+    (thesis-type vehicles) or :func:`expert.formulations.exact.general.solve_general`;
+    ``time_limit`` bounds all levels together, and when it runs out the last finished level's plan
+    is returned, marked ``notes["stopped"]``.
 
     Raises:
         ValueError: With an efficiency map (no estimate to refine by).
     """
     from expert.errors import InfeasiblePlanError, SolveStopped
-    from expert.exact import expand_forces, is_closed_form, replay, solve_thesis_type
-    from expert.exact_general import solve_general
-    from expert.exact_model import TimeBudget
+    from expert.formulations.exact.closed_form import (
+        expand_forces,
+        is_closed_form,
+        replay,
+        solve_thesis_type,
+    )
+    from expert.formulations.exact.general import solve_general
+    from expert.formulations.exact.model import TimeBudget
     from limetime_env.simulator import IntervalStepper
 
     if efficiency_map is not None:
@@ -576,8 +585,8 @@ def solve_mesh(
     with :func:`attach`'s notes; ``tol_pct`` the adaptive mesh's tolerance
     (:data:`DEFAULT_TOL_PCT` when ``None``; only an adaptive mesh takes one), ``options`` as
     for :func:`solve_adaptive`."""
-    from expert.exact import is_closed_form, solve_thesis_type
-    from expert.exact_general import solve_general
+    from expert.formulations.exact.closed_form import is_closed_form, solve_thesis_type
+    from expert.formulations.exact.general import solve_general
 
     closed = is_closed_form(vehicle)
     mesh = resolve_mesh(max_interval_length, closed)

@@ -1,19 +1,19 @@
 """``formulation="exact"`` in the registry: dispatch, and the :class:`~expert.plan.Plan` of an
-:class:`~expert.exact.ExactResult`.
+:class:`~expert.formulations.exact.closed_form.ExactResult`.
 
 Plan fields for this formulation: ``time`` and ``E`` are the **simulator's** node times and
 energies of the plan's forces (the model's node energies agree to rounding for thesis-type
-vehicles, and to :data:`~expert.exact_general.MATCH_TOL` for general ones; its times are exact,
-so "predicted" and exact arrival coincide); ``pwa_speed`` holds the exact speed ``√(2E)`` (no
-PWA is involved) and ``region`` zeros; ``battery_energy`` is the model's per-interval battery
-energy, ``energy_J`` the **simulator's** total; ``extra`` holds the cut loop's account
-(rounds, cuts, energy discrepancy, refinements, SLP history).
+vehicles, and to :data:`~expert.formulations.exact.general.MATCH_TOL` for general ones; its times
+are exact, so "predicted" and exact arrival coincide); ``pwa_speed`` holds the exact speed ``√(2E)``
+(no PWA is involved) and ``region`` zeros; ``battery_energy`` is the model's per-interval battery
+energy, ``energy_J`` the **simulator's** total; ``extra`` holds the cut loop's account (rounds,
+cuts, energy discrepancy, refinements, SLP history).
 
-Status of thesis-type vehicles: from the certificate of :mod:`expert.certify` (a lower bound of
-the true problem over constant-force plans on the solved intervals; ``lower_bound_J`` and
-``certified_gap`` of the plan): ``optimal`` when the certified gap ``(objective − bound)/bound`` is
-within the MIP gap tolerance (``mip_rel_gap``, 1e-4 by default), else ``feasible (certified gap
-x %)``; ``mip_gap`` stays the map loop's gap between its own model's bound and the plan. Without a
+Status of thesis-type vehicles: from the certificate of :mod:`expert.formulations.exact.certify` (a
+lower bound of the true problem over constant-force plans on the solved intervals; ``lower_bound_J``
+and ``certified_gap`` of the plan): ``optimal`` when the certified gap ``(objective − bound)/bound``
+is within the MIP gap tolerance (``mip_rel_gap``, 1e-4 by default), else ``feasible (certified gap x
+%)``; ``mip_gap`` stays the map loop's gap between its own model's bound and the plan. Without a
 certificate: ``gap limit`` from that gap, and with a map :data:`UNCERTIFIED` where the map model
 alone is optimal (its cells are not the true battery energy, so that is no proof). General
 vehicles are a fixed point of the sequential linearisation (the power envelope makes the
@@ -35,10 +35,9 @@ from typing import Any
 
 import numpy as np
 
-from expert.certify import certified_status, certify_result
-from expert.discretisation import solve_mesh
 from expert.errors import InfeasiblePlanError, NoSolutionError, SolveStopped
-from expert.exact import (
+from expert.formulations.exact.certify import certified_status, certify_result
+from expert.formulations.exact.closed_form import (
     MIN_MEAN_SPEED,
     WINDOW_MODES,
     ExactResult,
@@ -47,9 +46,10 @@ from expert.exact import (
     slowest_trip_error,
     split_intervals,
 )
-from expert.exact_cuts import ARRIVAL_TOL
-from expert.exact_general import solve_general_map
-from expert.exact_model import MJ, ExactLP
+from expert.formulations.exact.cuts import ARRIVAL_TOL
+from expert.formulations.exact.discretisation import solve_mesh
+from expert.formulations.exact.general import solve_general_map
+from expert.formulations.exact.model import MJ, ExactLP
 from expert.plan import Plan, assemble_plan
 from expert.problem import Problem, SolverOptions
 from expert.spec import BuiltModel, Decoded
@@ -78,7 +78,8 @@ def _flag(extra: dict[str, Any], name: str) -> bool | None:
 
 
 def journey_problem(problem: Problem) -> Problem:
-    """The problem the exact model solves (module docstring of :mod:`expert.exact`):
+    """The problem the exact model solves (module docstring of
+    :mod:`expert.formulations.exact.closed_form`):
 
     * train length (``train_length``, default: when the vehicle has a length):
       :meth:`~limetime_env.route.Route.for_train_length`, so that the plan is made and
@@ -158,7 +159,7 @@ def solve_exact_problem(problem: Problem, solver: SolverOptions) -> Plan:
         raise InfeasiblePlanError(str(too_slow), max_time=problem.route.length / MIN_MEAN_SPEED)
     try:
         if is_closed_form(problem.vehicle):
-            res = solve_mesh(  # the mesh: max_interval_length (expert.discretisation)
+            res = solve_mesh(  # the mesh: max_interval_length (formulations.exact.discretisation)
                 problem.route,
                 problem.vehicle,
                 problem.efficiency_map,

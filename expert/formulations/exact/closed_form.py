@@ -4,7 +4,7 @@ What it solves (SPEC §3–§5). Variables are the node energies ``E_j``; the fo
 the affine function of ``(E_i, E_{i+1})`` given by the exact recursion, so the dynamics are
 exact, and the interval time is the **exact** convex ``T_i(E_i, E_{i+1})``, imposed through
 tangent cuts generated in a loop until the simulator's arrival meets the deadline within
-:data:`~expert.exact_cuts.ARRIVAL_TOL` (0.05 s)::
+:data:`~expert.formulations.exact.cuts.ARRIVAL_TOL` (0.05 s)::
 
     min   Σ_i battery_i(u_i) + λ Σ_i |u_{i+1} − u_i|
     s.t.  u_i = k_i (E_{i+1} − a_i E_i) + c0_i                       (exact recursion)
@@ -14,22 +14,24 @@ tangent cuts generated in a loop until the simulator's arrival meets the deadlin
 
 Battery energy: without a map ``Σ Δs_i (u⁺_i/η_t − η_r u^r_i)`` (linear, no binaries); with a map
 one binary per interval and box of equal efficiency, the RPM bounds as kinetic-energy bounds on
-the interval's mid energy ``(E_i + E_{i+1})/2`` (:func:`~expert.exact_model.add_efficiency_cells`;
-E is monotone within an interval). An interval whose exact trajectory crosses an RPM column
-edge is then charged one column's efficiency: the plan states the model–simulator discrepancy
-and :func:`solve_thesis_type` cuts such intervals at the crossing points (``Route`` pieces) and
-re-solves, warm, while it exceeds :data:`MAP_DISCREPANCY` of the route energy. The MILP cut loop
-works with bounds (:mod:`expert.exact_mip`): the MILP with the cuts so far is a lower bound, the
-plan with its cells fixed and the cut loop run to the simulator's arrival an upper bound.
+the interval's mid energy ``(E_i + E_{i+1})/2``
+(:func:`~expert.formulations.exact.model.add_efficiency_cells`; E is monotone within an interval).
+An interval whose exact trajectory crosses an RPM column edge is then charged one column's
+efficiency: the plan states the model–simulator discrepancy and :func:`solve_thesis_type` cuts such
+intervals at the crossing points (``Route`` pieces) and re-solves, warm, while it exceeds
+:data:`MAP_DISCREPANCY` of the route energy. The MILP cut loop works with bounds
+(:mod:`expert.formulations.exact.mip`): the MILP with the cuts so far is a lower bound, the plan
+with its cells fixed and the cut loop run to the simulator's arrival an upper bound.
 
 General vehicles (Davis ``r1 ≠ 0``, power limits, curves, tunnels) go through the sequential
-linearisation of :mod:`expert.exact_general`. The thesis vehicle is solved directly.
+linearisation of :mod:`expert.formulations.exact.general`. The thesis vehicle is solved directly.
 
-Time limit: ``time_limit`` bounds the whole solve (one :class:`~expert.exact_model.TimeBudget`
-shared by every HiGHS run of all phases). When it runs out, the best plan found so far is
-returned with ``notes["stopped"]`` (``"time limit"``) and ``notes["stopped_gap"]`` (the gap
-to the best known bound, ``None`` if none), and :func:`expert.exact_plan.to_plan` reports it as
-not optimal; without any plan :class:`~expert.errors.SolveStopped` is raised.
+Time limit: ``time_limit`` bounds the whole solve (one
+:class:`~expert.formulations.exact.model.TimeBudget` shared by every HiGHS run of all phases). When
+it runs out, the best plan found so far is returned with ``notes["stopped"]`` (``"time limit"``) and
+``notes["stopped_gap"]`` (the gap to the best known bound, ``None`` if none), and
+:func:`expert.formulations.exact.plan.to_plan` reports it as not optimal; without any plan
+:class:`~expert.errors.SolveStopped` is raised.
 """
 
 from __future__ import annotations
@@ -41,8 +43,9 @@ from typing import Any
 
 import numpy as np
 
+from expert.blocks.interval_time import Cut
 from expert.cells import cell_boxes, cell_table
-from expert.exact_cuts import (
+from expert.formulations.exact.cuts import (
     ARRIVAL_TOL,
     InfeasibleError,
     Replay,
@@ -52,8 +55,8 @@ from expert.exact_cuts import (
     run_cut_loop,
     violated_cuts,
 )
-from expert.exact_mip import run_map_loop
-from expert.exact_model import (
+from expert.formulations.exact.mip import run_map_loop
+from expert.formulations.exact.model import (
     MJ,
     WINDOW_WEIGHT_MJ_PER_S,
     AccelLimits,
@@ -63,7 +66,6 @@ from expert.exact_model import (
     TimeBudget,
     WindowBound,
 )
-from expert.exact_time import Cut
 from limetime_env import EfficiencyMap, Route, Vehicle
 from limetime_env.cliutil import show
 from limetime_env.constants import COMFORT_LAMBDA
@@ -72,9 +74,9 @@ from limetime_env.simulator import IntervalStepper, Trajectory, run_stepper
 
 WARM_BUNDLE = (0.7, 0.8, 0.9, 0.96, 1.04, 1.1, 1.25, 1.4)
 """Factors of the tangent bundle around a warm start's node energies
-(:func:`~expert.exact_cuts.bundle_cuts`): the exact time is then accurate near the expected
-optimum before the first MILP. A refinement's MILP otherwise tends to land, e.g. in the slow
-start or stop, where the cuts underestimate the time by seconds, and needs a second
+(:func:`~expert.formulations.exact.cuts.bundle_cuts`): the exact time is then accurate near the
+expected optimum before the first MILP. A refinement's MILP otherwise tends to land, e.g. in the
+slow start or stop, where the cuts underestimate the time by seconds, and needs a second
 branch-and-bound (thesis route 6: 2 instead of 1 on the refined route)."""
 
 MAP_DISCREPANCY = 0.005
@@ -84,8 +86,8 @@ MIN_MEAN_SPEED = 0.1
 """Slowest mean speed ``L/T`` [m/s] the exact formulation solves (a deadline of at most
 ``L/0.1`` s: 28 h on a 10 km route). Slower, the optimal plan only crawls closer to the
 rolling-resistance energy, its node energies approach the cuts' floor
-(:func:`~expert.exact_cuts.floor_energy`) and the tangents lose their precision (at ``L/T``
-≈ 1e-4 m/s the replay stalls)."""
+(:func:`~expert.formulations.exact.cuts.floor_energy`) and the tangents lose their precision (at
+``L/T`` ≈ 1e-4 m/s the replay stalls)."""
 
 EXACT_OPTION_NAMES = (
     "arrival_tol",
@@ -118,7 +120,8 @@ class ExactResult:
         notes: Free-form facts (phases, discrepancy, splits, SLP iterations).
         data: The linear model's data of the final solve (for general vehicles the final
             surrogate: what :class:`expert.policy.ExpertPolicy` re-solves with).
-        cuts: The tangent cuts of the final model (:mod:`expert.certify` re-uses them).
+        cuts: The tangent cuts of the final model (:mod:`expert.formulations.exact.certify` re-uses
+    them).
     """
 
     route: Route
@@ -181,12 +184,12 @@ def exact_data(
     window_weight: float | None = None,
 ) -> ExactData:
     """The linear-model data of a thesis-type vehicle (exact) or the first linearisation of a
-    general vehicle (``r1 v`` at the mean speed, see :mod:`expert.exact_general`).
+    general vehicle (``r1 v`` at the mean speed, see :mod:`expert.formulations.exact.general`).
 
     With the route's journey (stops at rest, window bounds, speed windows at timing points;
     ``windows="soft"`` penalises the time windows at ``window_weight`` MJ/s, default
-    :data:`~expert.exact_model.WINDOW_WEIGHT_MJ_PER_S`) and the vehicle's acceleration limits
-    (:class:`~expert.exact_model.AccelLimits`, when it has any)."""
+    :data:`~expert.formulations.exact.model.WINDOW_WEIGHT_MJ_PER_S`) and the vehicle's acceleration
+    limits (:class:`~expert.formulations.exact.model.AccelLimits`, when it has any)."""
     if windows not in WINDOW_MODES:
         raise ValueError(f"windows must be one of {', '.join(WINDOW_MODES)}, got {show(windows)}")
     co = interval_coefficients(route, vehicle)
@@ -396,8 +399,8 @@ def replay(stepper: IntervalStepper, u: np.ndarray, e0: float) -> Trajectory:
 
 def referee(stepper: IntervalStepper, e0: float) -> Any:
     """``solution -> exact arrival [s]`` by the simulator's own stepper; on a route with a
-    journey a :class:`~expert.exact_cuts.Replay` (arrival, node times, departures), with an
-    infinite arrival when the replay stalls or passes a stop without resting there."""
+    journey a :class:`~expert.formulations.exact.cuts.Replay` (arrival, node times, departures),
+    with an infinite arrival when the replay stalls or passes a stop without resting there."""
     route = stepper.route
 
     def arrival(sol: ExactSolution) -> float:
@@ -415,7 +418,8 @@ def referee(stepper: IntervalStepper, e0: float) -> Any:
 
 
 def journey_replay(traj: Trajectory, n_stops: int) -> Replay:
-    """The :class:`~expert.exact_cuts.Replay` of a trajectory (module :func:`referee`)."""
+    """The :class:`~expert.formulations.exact.cuts.Replay` of a trajectory (module
+    :func:`referee`)."""
     departures = np.full(n_stops, math.nan)
     for k, visit in enumerate(traj.stops):
         departures[k] = visit.departure

@@ -17,10 +17,10 @@ surrogate is corrected from the simulator until both agree on the plan:
    plan's own node energies instead: the true constant force joining them (a safeguarded
    Newton solve on the simulator's step) gives ``c0'_i`` and its time ``δt_i``.
 2. Power envelope: ``u_i ≤ P/√(2E)`` at both nodes (E monotone, so at every point) as the
-   tangent restriction of :meth:`~expert.exact_model.ExactLP.set_power_tangents` at the current
-   node energies where traction (regeneration) is active, and at the node's speed limit
-   elsewhere; each tangent lies below the convex ``P/√(2E)``, so the plan of the surrogate
-   always respects the envelope at its nodes.
+   tangent restriction of :meth:`~expert.formulations.exact.model.ExactLP.set_power_tangents` at the
+   current node energies where traction (regeneration) is active, and at the node's speed limit
+   elsewhere; each tangent lies below the convex ``P/√(2E)``, so the plan of the surrogate always
+   respects the envelope at its nodes.
 3. Solve the surrogate with the exact-time cut loop; replay the forces in the simulator;
    update ``v̄, c0', δt`` and the tangents from the replay; repeat until the surrogate's node
    energies match the replay (``max |ΔE| ≤`` :data:`MATCH_TOL` J/kg), the replay meets the
@@ -32,7 +32,7 @@ surrogate is corrected from the simulator until both agree on the plan:
 At the fixed point the surrogate is exact for the plan, so the plan is feasible under the true
 dynamics and its reported energy and arrival are the simulator's.
 
-Time limit: one :class:`~expert.exact_model.TimeBudget` is shared by all steps (and the
+Time limit: one :class:`~expert.formulations.exact.model.TimeBudget` is shared by all steps (and the
 refinement levels of :func:`solve_general_refined`). When it runs out, the best replay found so
 far that is feasible under the true dynamics is returned with ``notes["stopped"]``; without one
 :class:`~expert.errors.SolveStopped` is raised.
@@ -47,13 +47,13 @@ from typing import Any
 
 import numpy as np
 
-from expert.exact import (
+from expert.formulations.exact.closed_form import (
     ExactResult,
     build_lp,
     exact_data,
     infeasible_deadline_error,
 )
-from expert.exact_cuts import (
+from expert.formulations.exact.cuts import (
     ARRIVAL_TOL,
     InfeasibleError,
     SolveStopped,
@@ -62,8 +62,8 @@ from expert.exact_cuts import (
     journey_met,
     run_cut_loop,
 )
-from expert.exact_mip import run_map_loop
-from expert.exact_model import KN, ExactData, ExactLP, TimeBudget
+from expert.formulations.exact.mip import run_map_loop
+from expert.formulations.exact.model import KN, ExactData, ExactLP, TimeBudget
 from limetime_env import EfficiencyMap, Route, Vehicle
 from limetime_env.constants import COMFORT_LAMBDA
 from limetime_env.physics import eta as eta_of
@@ -100,7 +100,8 @@ that leaves the node's energy free)."""
 
 def add_electric_braking(lp: ExactLP) -> None:
     """With map cells, the electric braking force as a column of the live model, so that the
-    regenerative power tangents (:meth:`~expert.exact_model.ExactLP.set_power_tangents`) bound
+    regenerative power tangents
+    (:meth:`~expert.formulations.exact.model.ExactLP.set_power_tangents`) bound
     it: ``u^e_i = −Σ_k f_ik`` over the regeneration boxes ``k`` (kN, ≥ 0). It is registered as
     the model's ``u_regen`` block, the column those tangents constrain."""
     boxes = lp.cells
@@ -146,10 +147,11 @@ def envelope_violation(traj: Trajectory, vehicle: Vehicle) -> float:
 def tangent_refs(
     data: ExactData, E: np.ndarray | None, u: np.ndarray | None, vehicle: Vehicle
 ) -> np.ndarray:
-    """Node energies [J/kg] at which :meth:`~expert.exact_model.ExactLP.set_power_tangents`
-    places the power-envelope tangents: the speed limits without a plan; with a plan ``(E,
-    u)``, the plan's energy (at least the corner energy ``(P/F)²/2``) at nodes next to an
-    interval that uses more than :data:`ACTIVE_SHARE` of the force limit."""
+    """Node energies [J/kg] at which
+    :meth:`~expert.formulations.exact.model.ExactLP.set_power_tangents` places the power-envelope
+    tangents: the speed limits without a plan; with a plan ``(E, u)``, the plan's energy (at least
+    the corner energy ``(P/F)²/2``) at nodes next to an interval that uses more than
+    :data:`ACTIVE_SHARE` of the force limit."""
     ref = np.asarray(data.e_upper, dtype=float).copy()
     ref[0], ref[-1] = data.e_start, data.e_end
     if E is None or u is None:
@@ -329,7 +331,7 @@ def solve_general(
             loop = run_cut_loop(
                 lp, model_arrival, tol=0.2 * arrival_tol, max_rounds=max_rounds, on_infeasible=fail
             )
-        else:  # map cells: LP relaxation, MILP, fixed cells (expert.exact_mip)
+        else:  # map cells: LP relaxation, MILP, fixed cells (expert.formulations.exact.mip)
             loop, map_notes = run_map_loop(
                 lp, model_arrival, tol=0.2 * arrival_tol, max_rounds=max_rounds, on_infeasible=fail
             )
@@ -557,8 +559,9 @@ def solve_general_map(
 ) -> ExactResult:
     """A general vehicle with an efficiency map: :func:`solve_general_refined` (or
     :func:`solve_general` on intervals of at most ``max_interval_length``) with the map's
-    cells in every linearisation step (:func:`expert.exact_model.add_efficiency_cells`; each
-    step runs the map loop of :mod:`expert.exact_mip`) and the replay priced with the map."""
+    cells in every linearisation step (:func:`expert.formulations.exact.model.add_efficiency_cells`;
+    each step runs the map loop of :mod:`expert.formulations.exact.mip`) and the replay priced with
+    the map."""
     if max_interval_length is not None:
         return solve_general(
             route.split(float(max_interval_length)),

@@ -11,8 +11,8 @@ Re-solving the MILP after every cut round is slow, so the loop works with two bo
 4. stop when ``(upper − lower)/|upper| ≤ gap``; otherwise the cuts of step 3 stay in the
    model and the MILP is re-solved from the fixed plan's cells (an incumbent again).
 
-Under a time budget (:class:`~expert.exact_model.TimeBudget`) every MILP leaves
-:attr:`~expert.exact_model.TimeBudget.milp_reserve` to step 3. A MILP cut short still
+Under a time budget (:class:`~expert.formulations.exact.model.TimeBudget`) every MILP leaves
+:attr:`~expert.formulations.exact.model.TimeBudget.milp_reserve` to step 3. A MILP cut short still
 gives cells (its incumbent, or else the start cells) and its best bound; the loop then ends
 with the best plan so far, reported as stopped (``notes["stopped"]``) with the gap to the
 largest MILP bound (``notes["stopped_gap"]``, ``None`` when no bound is known). Without a
@@ -26,8 +26,8 @@ from typing import Any
 
 import numpy as np
 
-from expert.exact_cuts import LoopResult, SolveStopped, run_cut_loop
-from expert.exact_model import ExactLP, ExactSolution
+from expert.formulations.exact.cuts import LoopResult, SolveStopped, run_cut_loop
+from expert.formulations.exact.model import ExactLP, ExactSolution
 from expert.milp.highs import EARLY_STOP
 
 MAP_GAP = 1e-4

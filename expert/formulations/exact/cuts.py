@@ -1,9 +1,9 @@
 """Tangent-cut generation and the cut loop of the exact formulation.
 
-Kelley's cutting-plane method on the convex interval times (:mod:`expert.exact_time`): solve the
-model with the cuts known so far (a relaxation: every cut is a lower bound of ``T_i``), evaluate
-the exact ``T_i`` at the solution, add the tangent where the model's ``t_i`` is below it, and
-re-solve warm. The loop stops when the **simulator's** arrival time (the referee, not the model)
+Kelley's cutting-plane method on the convex interval times (:mod:`expert.blocks.interval_time`):
+solve the model with the cuts known so far (a relaxation: every cut is a lower bound of ``T_i``),
+evaluate the exact ``T_i`` at the solution, add the tangent where the model's ``t_i`` is below it,
+and re-solve warm. The loop stops when the **simulator's** arrival time (the referee, not the model)
 meets the deadline within the tolerance.
 """
 
@@ -17,9 +17,9 @@ from typing import Any
 
 import numpy as np
 
+from expert.blocks.interval_time import Cut, tangent_cut
 from expert.errors import InfeasibleError, SolveStopped
-from expert.exact_model import ExactData, ExactLP, ExactSolution
-from expert.exact_time import Cut, tangent_cut
+from expert.formulations.exact.model import ExactData, ExactLP, ExactSolution
 from expert.milp.highs import EARLY_STOP
 from limetime_env.constants import PLAN_ARRIVAL_TOL_S
 
@@ -86,9 +86,9 @@ def bundle_cuts(data: ExactData, E: np.ndarray, rings: Sequence[float]) -> list[
     at ``(a E_i, E_{i+1})``, ``(E_i, a E_{i+1})``, ``(a E_i, a E_{i+1})`` for each factor ``a``
     of ``rings`` (a sharper acceleration, deceleration, or the same shape at another speed).
 
-    Used around a warm start (:func:`expert.exact.solve_closed_form`): the exact time is then
-    accurate in the whole neighbourhood that a MILP explores from there, so its optimum is
-    rarely at a point the cuts underestimate (which costs another branch-and-bound).
+    Used around a warm start (:func:`expert.formulations.exact.closed_form.solve_closed_form`): the
+    exact time is then accurate in the whole neighbourhood that a MILP explores from there, so its
+    optimum is rarely at a point the cuts underestimate (which costs another branch-and-bound).
     """
     n = data.n
     points = [(1.0, 1.0)] + [p for a in rings for p in ((a, 1.0), (1.0, a), (a, a))]

@@ -10,8 +10,9 @@ that meets the speed limits, the force bounds and the deadline ``t_N ≤ T_max``
 plan with ``t_N = T_max``), and whose objective is never above the true one:
 
 * time: the tangent cuts of the convex exact interval time ``T_i(E_i, E_{i+1})`` lie below it
-  (:mod:`expert.exact_time`), and ``Σ t_i ≤ T_max``; the inner restriction of ``deadline="equal"``
-  (:meth:`~expert.exact_model.ExactLP.set_arrival_floor`) is left out;
+  (:mod:`expert.blocks.interval_time`), and ``Σ t_i ≤ T_max``; the inner restriction of
+  ``deadline="equal"`` (:meth:`~expert.formulations.exact.model.ExactLP.set_arrival_floor`) is left
+  out;
 * energy without a map: ``Σ Δs_i (u⁺_i/η_t − η_r u^r_i)`` with the best split of a braking force
   (the simulator's split, electric first, is one of them): exact;
 * energy with a map (:func:`add_column_energy_bound`): the interval's wheel energy ``u_i Δs_i`` is
@@ -50,10 +51,11 @@ from typing import Any
 
 import numpy as np
 
+from expert.blocks.interval_time import Cut
 from expert.cells import TORQUE_MARGIN, CellTable, cell_table
-from expert.exact import ExactResult, replay
-from expert.exact_cuts import ARRIVAL_TOL, cut_at
-from expert.exact_model import (
+from expert.formulations.exact.closed_form import ExactResult, replay
+from expert.formulations.exact.cuts import ARRIVAL_TOL, cut_at
+from expert.formulations.exact.model import (
     FEASIBILITY_TOL,
     KN,
     MJ,
@@ -66,7 +68,6 @@ from expert.exact_model import (
     add_force_recursion,
     add_force_split,
 )
-from expert.exact_time import Cut
 from expert.milp.highs import EARLY_STOP, configure, has_point, run, status_word
 from expert.milp.model import INF, MilpModel
 from limetime_env import EfficiencyMap, Vehicle

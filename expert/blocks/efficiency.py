@@ -39,7 +39,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from expert.blocks import NodeExpr
+from expert.blocks.mld import NodeExpr
 from expert.cells import CellTable, MergedCells
 from expert.milp.model import MilpModel
 from expert.problem import Problem

@@ -21,12 +21,12 @@ from dataclasses import dataclass, field, replace
 
 import highspy
 import numpy as np
+from limetime_env.journey import Stop
 
+from expert.blocks.interval_time import Cut, IntervalShape
 from expert.cells import CellBoxes
-from expert.exact_time import Cut, IntervalShape
 from expert.milp.highs import EARLY_STOP, NUMERICAL_TROUBLE, configure, has_point, run, status_word
 from expert.milp.model import INF, MilpModel
-from limetime_env.journey import Stop
 
 KN = 1e3
 """Model force unit [N]."""
@@ -43,8 +43,8 @@ RETRY_FEASIBILITY_TOL = 1e-7
 
 MILP_RESERVE = 0.4
 """Share of a time limit kept back from every MILP (at most :data:`MILP_RESERVE_CAP`), so that
-the cut loop that turns the MILP's cells into a plan (:mod:`expert.exact_mip`) can still run
-when the MILP is cut short."""
+the cut loop that turns the MILP's cells into a plan (:mod:`expert.formulations.exact.mip`) can
+still run when the MILP is cut short."""
 
 MILP_RESERVE_CAP = 2.0
 """Largest time kept back from a MILP [s]."""
@@ -368,9 +368,9 @@ def add_efficiency_cells(model: MilpModel, data: ExactData, boxes: CellBoxes) ->
     E is monotone and nearly affine in s within an interval, so the box of the mid energy
     holds most of the interval. The torque row is exact (u is constant); an interval that
     crosses an RPM edge is charged one box's efficiency for all of it — the model–simulator
-    discrepancy that :func:`expert.exact.solve_exact` measures and removes by splitting such
-    intervals. (Both nodes in the box would be exact but forces nodes onto the column edges,
-    which is costly and infeasible on coarse routes such as thesis route 4.)
+    discrepancy that :func:`expert.formulations.exact.closed_form.solve_exact` measures and removes
+    by splitting such intervals. (Both nodes in the box would be exact but forces nodes onto the
+    column edges, which is costly and infeasible on coarse routes such as thesis route 4.)
     """
     n, K = data.n, boxes.size
     u, E = model.variables["u"], model.variables["E"]
@@ -618,8 +618,9 @@ class ExactLP:
         self.var = model.variables
         self.rows = model.row_blocks
         self.h: highspy.Highs = model.to_highs()
-        # With cells the loop always hands HiGHS a feasible incumbent (expert.exact_mip); its
-        # sub-MIP heuristics (RINS/RENS) and restarts then cost more time than they save.
+        # With cells the loop always hands HiGHS a feasible incumbent
+        # (expert.formulations.exact.mip); its sub-MIP heuristics (RINS/RENS) and restarts then cost
+        # more time than they save.
         configure(
             self.h,
             threads=threads,
@@ -640,7 +641,7 @@ class ExactLP:
     def add_exact_time_cuts(self, cuts: Sequence[Cut]) -> None:
         """Tangent planes of the exact time (SPEC §3): ``t_i − g0 E_i − g1 E_{i+1} ≥ c``.
 
-        Valid lower bounds because ``T_i`` is convex (:mod:`expert.exact_time`).
+        Valid lower bounds because ``T_i`` is convex (:mod:`expert.blocks.interval_time`).
         """
         if not cuts:
             return
@@ -744,7 +745,7 @@ class ExactLP:
         replay, which they are for thesis-type vehicles and at the fixed point of a general
         one), and is tight at ``E``. Created on first use, re-centred on later calls.
         """
-        from expert.exact_cuts import cut_at  # the cut module builds on this one
+        from expert.formulations.exact.cuts import cut_at  # the cut module builds on this one
 
         d = self.data
         b = d.bounds[k]
