@@ -33,12 +33,13 @@ from typing import Any
 
 import numpy as np
 
+from expert.blocks.exact import ExactData
 from expert.blocks.interval_time import Cut
 from expert.formulations.exact.closed_form import build_lp, exact_data, is_closed_form
 from expert.formulations.exact.cuts import ARRIVAL_TOL, run_cut_loop, violated_cuts
 from expert.formulations.exact.general import solve_general, tangent_refs
 from expert.formulations.exact.mip import run_map_loop
-from expert.formulations.exact.model import ExactData, ExactLP, ExactSolution
+from expert.formulations.exact.model import ExactLP, ExactSolution
 from limetime_env import EfficiencyMap, Route, Vehicle, resolve_route
 from limetime_env.simulator import IntervalStepper
 

@@ -51,23 +51,21 @@ from typing import Any
 
 import numpy as np
 
-from expert.blocks.interval_time import Cut
-from expert.cells import TORQUE_MARGIN, CellTable, cell_table
-from expert.formulations.exact.closed_form import ExactResult, replay
-from expert.formulations.exact.cuts import ARRIVAL_TOL, cut_at
-from expert.formulations.exact.model import (
-    FEASIBILITY_TOL,
+from expert.blocks.exact import (
     KN,
     MJ,
     ExactData,
-    ExactSolution,
-    TimeBudget,
     add_comfort_terms,
     add_deadline,
     add_exact_variables,
     add_force_recursion,
     add_force_split,
 )
+from expert.blocks.interval_time import Cut
+from expert.cells import TORQUE_MARGIN, CellTable, cell_table
+from expert.formulations.exact.closed_form import ExactResult, replay
+from expert.formulations.exact.cuts import ARRIVAL_TOL, cut_at
+from expert.formulations.exact.model import FEASIBILITY_TOL, ExactSolution, TimeBudget
 from expert.milp.highs import EARLY_STOP, configure, has_point, run, status_word
 from expert.milp.model import INF, MilpModel
 from limetime_env import EfficiencyMap, Vehicle

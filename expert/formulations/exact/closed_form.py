@@ -15,7 +15,7 @@ tangent cuts generated in a loop until the simulator's arrival meets the deadlin
 Battery energy: without a map ``Σ Δs_i (u⁺_i/η_t − η_r u^r_i)`` (linear, no binaries); with a map
 one binary per interval and box of equal efficiency, the RPM bounds as kinetic-energy bounds on
 the interval's mid energy ``(E_i + E_{i+1})/2``
-(:func:`~expert.formulations.exact.model.add_efficiency_cells`; E is monotone within an interval).
+(:func:`~expert.blocks.exact.add_efficiency_cells`; E is monotone within an interval).
 An interval whose exact trajectory crosses an RPM column edge is then charged one column's
 efficiency: the plan states the model–simulator discrepancy and :func:`solve_thesis_type` cuts such
 intervals at the crossing points (``Route`` pieces) and re-solves, warm, while it exceeds
@@ -43,6 +43,7 @@ from typing import Any
 
 import numpy as np
 
+from expert.blocks.exact import MJ, WINDOW_WEIGHT_MJ_PER_S, AccelLimits, ExactData, WindowBound
 from expert.blocks.interval_time import Cut
 from expert.cells import cell_boxes, cell_table
 from expert.formulations.exact.cuts import (
@@ -56,16 +57,7 @@ from expert.formulations.exact.cuts import (
     violated_cuts,
 )
 from expert.formulations.exact.mip import run_map_loop
-from expert.formulations.exact.model import (
-    MJ,
-    WINDOW_WEIGHT_MJ_PER_S,
-    AccelLimits,
-    ExactData,
-    ExactLP,
-    ExactSolution,
-    TimeBudget,
-    WindowBound,
-)
+from expert.formulations.exact.model import ExactLP, ExactSolution, TimeBudget
 from limetime_env import EfficiencyMap, Route, Vehicle
 from limetime_env.cliutil import show
 from limetime_env.constants import COMFORT_LAMBDA
@@ -188,8 +180,8 @@ def exact_data(
 
     With the route's journey (stops at rest, window bounds, speed windows at timing points;
     ``windows="soft"`` penalises the time windows at ``window_weight`` MJ/s, default
-    :data:`~expert.formulations.exact.model.WINDOW_WEIGHT_MJ_PER_S`) and the vehicle's acceleration
-    limits (:class:`~expert.formulations.exact.model.AccelLimits`, when it has any)."""
+    :data:`~expert.blocks.exact.WINDOW_WEIGHT_MJ_PER_S`) and the vehicle's acceleration
+    limits (:class:`~expert.blocks.exact.AccelLimits`, when it has any)."""
     if windows not in WINDOW_MODES:
         raise ValueError(f"windows must be one of {', '.join(WINDOW_MODES)}, got {show(windows)}")
     co = interval_coefficients(route, vehicle)

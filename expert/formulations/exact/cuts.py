@@ -17,9 +17,10 @@ from typing import Any
 
 import numpy as np
 
+from expert.blocks.exact import ExactData
 from expert.blocks.interval_time import Cut, tangent_cut
 from expert.errors import InfeasibleError, SolveStopped
-from expert.formulations.exact.model import ExactData, ExactLP, ExactSolution
+from expert.formulations.exact.model import ExactLP, ExactSolution
 from expert.milp.highs import EARLY_STOP
 from limetime_env.constants import PLAN_ARRIVAL_TOL_S
 

@@ -17,7 +17,7 @@ Lagrangian: battery energy, plus the comfort term, plus ``μ`` times the interva
 is ≥ 0 (``E_m`` at the one-force trajectory's mid energy gives the same plan) and is, to first
 order, the energy saved by splitting interval ``i`` in the whole problem: the time it saves or
 costs is traded at ``μ`` elsewhere on the route. The two-piece problem uses the model's own
-exact interval dynamics (:class:`~expert.formulations.exact.model.ExactData`: exact for thesis-type
+exact interval dynamics (:class:`~expert.blocks.exact.ExactData`: exact for thesis-type
 vehicles, the converged surrogate for general ones), its force limits, the power envelope at the
 pieces' ends, the speed limit of the segment and, where the vehicle has them, the acceleration
 limits at the pieces' ends and on their mean. ``min`` is a grid search over the ``E_m`` the force
@@ -202,7 +202,7 @@ def split_gains(
     """Split gain ``Δ_i`` [J] of every interval of a plan (module docstring).
 
     Args:
-        data: The plan's :class:`~expert.formulations.exact.model.ExactData`.
+        data: The plan's :class:`~expert.blocks.exact.ExactData`.
         E: The plan's node energies [J/kg], (N+1,).
         u: The plan's forces [N], (N,).
         mu: Price of time [J/s].
@@ -326,9 +326,9 @@ def lp_prices(result: Any, route: Route, vehicle: Vehicle) -> Prices:
     the power tangents at the plan, :func:`expert.formulations.exact.general.tangent_refs`); that LP
     is convex with the plan as its optimum, so its duals are the plan's prices. Zeros when the LP
     does not solve."""
+    from expert.blocks.exact import KN, MJ
     from expert.formulations.exact.closed_form import build_lp
     from expert.formulations.exact.cuts import cut_at
-    from expert.formulations.exact.model import KN, MJ
 
     data = result.data
     n = data.n

@@ -47,6 +47,7 @@ from typing import Any
 
 import numpy as np
 
+from expert.blocks.exact import KN, ExactData
 from expert.formulations.exact.closed_form import (
     ExactResult,
     build_lp,
@@ -63,7 +64,7 @@ from expert.formulations.exact.cuts import (
     run_cut_loop,
 )
 from expert.formulations.exact.mip import run_map_loop
-from expert.formulations.exact.model import KN, ExactData, ExactLP, TimeBudget
+from expert.formulations.exact.model import ExactLP, TimeBudget
 from limetime_env import EfficiencyMap, Route, Vehicle
 from limetime_env.constants import COMFORT_LAMBDA
 from limetime_env.physics import eta as eta_of
@@ -559,7 +560,7 @@ def solve_general_map(
 ) -> ExactResult:
     """A general vehicle with an efficiency map: :func:`solve_general_refined` (or
     :func:`solve_general` on intervals of at most ``max_interval_length``) with the map's
-    cells in every linearisation step (:func:`expert.formulations.exact.model.add_efficiency_cells`;
+    cells in every linearisation step (:func:`expert.blocks.exact.add_efficiency_cells`;
     each step runs the map loop of :mod:`expert.formulations.exact.mip`) and the replay priced with
     the map."""
     if max_interval_length is not None:

@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from expert.blocks.exact import MJ
 from expert.errors import InfeasiblePlanError, NoSolutionError, SolveStopped
 from expert.formulations.exact.certify import certified_status, certify_result
 from expert.formulations.exact.closed_form import (
@@ -49,7 +50,7 @@ from expert.formulations.exact.closed_form import (
 from expert.formulations.exact.cuts import ARRIVAL_TOL
 from expert.formulations.exact.discretisation import solve_mesh
 from expert.formulations.exact.general import solve_general_map
-from expert.formulations.exact.model import MJ, ExactLP
+from expert.formulations.exact.model import ExactLP
 from expert.plan import Plan, assemble_plan
 from expert.problem import Problem, SolverOptions
 from expert.spec import BuiltModel, Decoded
