@@ -78,41 +78,6 @@ def _graph() -> tuple[dict[str, set[str]], list[str]]:
     return edges, private
 
 
-def _cycles(edges: dict[str, set[str]]) -> list[list[str]]:
-    """One cycle per strongly connected component with more than one module (Tarjan)."""
-    index: dict[str, int] = {}
-    low: dict[str, int] = {}
-    stack: list[str] = []
-    on_stack: set[str] = set()
-    found: list[list[str]] = []
-
-    def visit(v: str) -> None:
-        index[v] = low[v] = len(index)
-        stack.append(v)
-        on_stack.add(v)
-        for w in sorted(edges[v]):
-            if w not in index:
-                visit(w)
-                low[v] = min(low[v], low[w])
-            elif w in on_stack:
-                low[v] = min(low[v], index[w])
-        if low[v] == index[v]:
-            component = []
-            while True:
-                w = stack.pop()
-                on_stack.discard(w)
-                component.append(w)
-                if w == v:
-                    break
-            if len(component) > 1:
-                found.append(sorted(component))
-
-    for v in sorted(edges):
-        if v not in index:
-            visit(v)
-    return found
-
-
 def _package_parents(edges: dict[str, set[str]]) -> dict[str, set[str]]:
     """The graph without the edges from a package's ``__init__`` to its own submodules and from
     a submodule to the ``__init__`` of a package it belongs to (``expert`` re-exports its API
@@ -134,14 +99,14 @@ def test_the_graph_sees_every_module_and_its_imports() -> None:
     assert "expert.formulations.literature" in edges["expert.formulations.limetime"]
 
 
-def test_the_cycle_finder_finds_a_cycle() -> None:
-    assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
-    assert _cycles({"a": {"b"}, "b": set()}) == []
+def test_the_cycle_finder_finds_a_cycle(import_cycles) -> None:
+    assert import_cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+    assert import_cycles({"a": {"b"}, "b": set()}) == []
 
 
-def test_no_import_cycle_among_expert_modules() -> None:
+def test_no_import_cycle_among_expert_modules(import_cycles) -> None:
     edges, _ = _graph()
-    assert _cycles(_package_parents(edges)) == []
+    assert import_cycles(_package_parents(edges)) == []
 
 
 def test_no_private_name_is_imported_across_expert_modules() -> None:

@@ -127,42 +127,6 @@ def _code_edges(edges: dict[str, dict[str, str]]) -> dict[str, set[str]]:
     return out
 
 
-def _cycles(edges: dict[str, set[str]]) -> list[list[str]]:
-    """One sorted module list per strongly connected component of more than one module
-    (Tarjan)."""
-    index: dict[str, int] = {}
-    low: dict[str, int] = {}
-    stack: list[str] = []
-    on_stack: set[str] = set()
-    found: list[list[str]] = []
-
-    def visit(v: str) -> None:
-        index[v] = low[v] = len(index)
-        stack.append(v)
-        on_stack.add(v)
-        for w in sorted(edges.get(v, ())):
-            if w not in index:
-                visit(w)
-                low[v] = min(low[v], low[w])
-            elif w in on_stack:
-                low[v] = min(low[v], index[w])
-        if low[v] == index[v]:
-            component = []
-            while True:
-                w = stack.pop()
-                on_stack.discard(w)
-                component.append(w)
-                if w == v:
-                    break
-            if len(component) > 1:
-                found.append(sorted(component))
-
-    for v in sorted(edges):
-        if v not in index:
-            visit(v)
-    return found
-
-
 def test_the_graph_sees_every_module_and_each_kind_of_import() -> None:
     edges = _graph()
     assert {"limetime_env.simulator", "limetime_env.envs.rules", "limetime_env.trajectory"} <= set(
@@ -175,20 +139,22 @@ def test_the_graph_sees_every_module_and_each_kind_of_import() -> None:
     assert edges["limetime_env.ttobench"]["limetime_env.ttobench.routes"] == "top"
 
 
-def test_a_lazy_import_that_closes_a_cycle_is_found_once_it_is_not_listed() -> None:
+def test_a_lazy_import_that_closes_a_cycle_is_found_once_it_is_not_listed(import_cycles) -> None:
     edges = _graph()
     listed = _code_edges(edges)
     listed["limetime_env.route"].add("limetime_env.ttobench")
-    assert any("limetime_env.route" in c and "limetime_env.ttobench" in c for c in _cycles(listed))
+    assert any(
+        "limetime_env.route" in c and "limetime_env.ttobench" in c for c in import_cycles(listed)
+    )
 
 
-def test_the_cycle_finder_finds_a_cycle() -> None:
-    assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
-    assert _cycles({"a": {"b"}, "b": set()}) == []
+def test_the_cycle_finder_finds_a_cycle(import_cycles) -> None:
+    assert import_cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+    assert import_cycles({"a": {"b"}, "b": set()}) == []
 
 
-def test_no_import_cycle_among_limetime_env_modules() -> None:
-    assert _cycles(_code_edges(_graph())) == []
+def test_no_import_cycle_among_limetime_env_modules(import_cycles) -> None:
+    assert import_cycles(_code_edges(_graph())) == []
 
 
 def test_every_known_upward_import_still_exists_with_its_kind() -> None:
